@@ -4,10 +4,12 @@ Every command that reads a model file (``design``, ``verify``, ``margins``, ``si
 ``plan``, with ``--model FILE``) takes the same plant, box and implementation delay from it:
 
 1. **The plant.** A motor-parameter file (R, L, Ke, Kn, J, b, as ``derive --params``
-   reads) is the full second-order motor model. A model file (``identify -o``) is the
-   model its comparison recommended (``models.recommended_plant``: first order with dead
-   time, or second order) when it recommended one other than first order, else its
-   first-order plant (top level or ``plant``).
+   reads) is the full second-order motor model; a ``SecondOrderPlant`` (k0, p1, p2) or
+   ``UnderdampedPlant`` (k0, wn_rad_s, zeta) file is that plant. A model file
+   (``identify -o``) is the model its comparison recommended
+   (``models.recommended_plant``: first order with dead time, or second order) when it
+   recommended one other than first order, else its first-order plant (top level or
+   ``plant``).
 2. **The box.** The file's ``uncertainty`` table (the report's uncertainty set) when
    present, else its ``ci95`` intervals of k0 and a. It belongs to the first-order fit:
    a loop on a recommended other model has none.
@@ -23,13 +25,17 @@ from typing import Any
 from motorloop.errors import DataError
 from motorloop.loop import PlantKind
 from motorloop.loopdelay import ImplementationDelay, read_implementation_delay
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
 from motorloop.uncertainty_box import UncertaintyBox
 
 __all__ = ["LoadedModel", "load_model", "first_order_of", "MOTOR_KEYS"]
 
 #: The keys of a motor-parameter file.
 MOTOR_KEYS = frozenset({"R", "L", "Ke", "Kn", "J", "b"})
+#: The second-order plant kinds a file may hold, by its ``kind``.
+_SECOND_ORDER_KINDS: dict[str, type[SecondOrderPlant] | type[UnderdampedPlant]] = {
+    cls.__name__: cls for cls in (SecondOrderPlant, UnderdampedPlant)
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +70,10 @@ def load_model(path: str | Path) -> LoadedModel:
     if doc.get("kind") == "MotorParameters" or MOTOR_KEYS <= set(doc):
         motor = from_document(MotorParameters, doc, source=str(path))
         return LoadedModel(motor, None, None, impl, "the motor's parameters (full model)")
+    second = _SECOND_ORDER_KINDS.get(str(doc.get("kind")))
+    if second is not None:
+        held = from_document(second, doc, source=str(path))
+        return LoadedModel(held, None, None, impl, f"the file's {doc['kind']}")
     first, box = first_order_of(path, doc)
     recommended = _recommended(path, doc)
     if recommended is not None:
@@ -124,11 +134,12 @@ def _recommended(path: str | Path, doc: dict[str, Any]) -> tuple[PlantKind, str]
             "recommended_plant; re-identify with --compare-models"
         )
     where = f"{path} models.recommended_plant"
-    plant: FirstOrderPlant | SecondOrderPlant
-    if table.get("kind") == "SecondOrderPlant":
-        plant = from_document(SecondOrderPlant, table, source=where)
-    else:
-        plant = from_document(FirstOrderPlant, table, source=where)
+    second = _SECOND_ORDER_KINDS.get(str(table.get("kind")))
+    plant: FirstOrderPlant | SecondOrderPlant | UnderdampedPlant = (
+        from_document(FirstOrderPlant, table, source=where)
+        if second is None
+        else from_document(second, table, source=where)
+    )
     values = ", ".join(f"{k} = {v:.6g}" for k, v in plant.to_dict().items())
     note = (
         f"{models['recommended']} ({values}), recommended by the model comparison: "

@@ -33,7 +33,13 @@ from motorloop.discrete_pi import derivative_weights
 from motorloop.discretisation import Discretisation
 from motorloop.errors import ParameterError
 from motorloop.loopdelay import ImplementationDelay
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import (
+    FirstOrderPlant,
+    MotorParameters,
+    SecondOrderPlant,
+    UnderdampedPlant,
+    lab_pole_rad_s,
+)
 from motorloop.pid import PIDController
 
 __all__ = [
@@ -42,11 +48,10 @@ __all__ = [
     "PlantKind",
     "ControllerKind",
     "plant_coefficients",
-    "lab_pole_rad_s",
 ]
 
 #: The plant kinds a loop holds.
-PlantKind = FirstOrderPlant | SecondOrderPlant | MotorParameters
+PlantKind = FirstOrderPlant | SecondOrderPlant | UnderdampedPlant | MotorParameters
 #: The controller kinds a loop holds.
 ControllerKind = PIController | PIDController
 #: The most samples of computation delay a sampled loop may have (the state grows with it).
@@ -56,23 +61,14 @@ MAX_COMPUTATION_SAMPLES = 1000
 def plant_coefficients(plant: PlantKind) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Return (num, den) of the plant's delay-free part, highest power first.
 
-    The full motor model and the second-order plant give their second-order form
-    (the inductance kept); the first-order plant its k0 a/(s + a).
+    The full motor model and the second-order plants (real or complex poles) give their
+    second-order form (the inductance kept); the first-order plant its k0 a/(s + a).
     """
     if isinstance(plant, FirstOrderPlant):
         return plant.coefficients()
-    if isinstance(plant, SecondOrderPlant | MotorParameters):
+    if isinstance(plant, SecondOrderPlant | UnderdampedPlant | MotorParameters):
         return plant.full_coefficients()
     raise ParameterError(f"a loop's plant must be one of {_names(PlantKind)}; got {plant!r}")
-
-
-def lab_pole_rad_s(plant: PlantKind) -> float:
-    """Return the pole the guide calls a (the 10a barrier, the crossover against it), rad/s.
-
-    For a second-order plant it is the first-order reduction's pole (L neglected), as the
-    second-order synthesis places the barrier.
-    """
-    return plant.a if isinstance(plant, FirstOrderPlant) else plant.first_order().a
 
 
 @dataclass(frozen=True, slots=True)
@@ -180,7 +176,7 @@ class Loop:
             return self
         plant = self.plant
         if isinstance(plant, MotorParameters):
-            plant = SecondOrderPlant(*_second_order_of(plant))
+            return dataclasses.replace(self, plant=plant.delayed(extra))
         return dataclasses.replace(
             self, plant=dataclasses.replace(plant, delay_s=plant.delay_s + extra)
         )
@@ -201,18 +197,6 @@ class Loop:
                 "computation_samples": self.sampling.computation_samples,
             },
         }
-
-
-def _second_order_of(motor: MotorParameters) -> tuple[float, float, float]:
-    """(k0, p1, p2) of the motor's full model, for a dead time added to it."""
-    poles = motor.full_poles_rad_s()
-    if len(poles) != 2 or any(abs(p.imag) > 0 for p in poles):
-        raise ParameterError(
-            "a dead time can be added to a motor with real poles only; this one has a complex "
-            "pair: give the loop's delay as its implementation delay instead"
-        )
-    num, den = motor.full_coefficients()
-    return num[0] / den[2], -poles[0].real, -poles[1].real
 
 
 def _plant_dict(plant: PlantKind) -> dict[str, Any]:

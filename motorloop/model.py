@@ -20,7 +20,13 @@ from motorloop.errors import ParameterError
 if TYPE_CHECKING:
     import control
 
-__all__ = ["MotorParameters", "FirstOrderPlant", "SecondOrderPlant"]
+__all__ = [
+    "MotorParameters",
+    "FirstOrderPlant",
+    "SecondOrderPlant",
+    "UnderdampedPlant",
+    "lab_pole_rad_s",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,6 +146,35 @@ class MotorParameters(RichDisplay):
             return (complex(-c0 / c1),)
         pair = (complex(slow), complex(fast))
         return tuple(sorted(pair, key=lambda r: (abs(r.real), r.imag)))
+
+    def delayed(self, delay_s: float) -> SecondOrderPlant | UnderdampedPlant:
+        """Return the full model as a plant kind that carries a dead time of ``delay_s``.
+
+        Real poles give a :class:`SecondOrderPlant` (p1, p2), a complex pair an
+        :class:`UnderdampedPlant` (wn, zeta): the same G(s), now with e^(-s delay_s).
+
+        Examples
+        --------
+        >>> p = MotorParameters(2.0, 0.05, 0.05, 0.05, 1e-4, 1e-5).delayed(0.0015)
+        >>> type(p).__name__, round(p.wn_rad_s, 3), round(p.zeta, 4), p.delay_s
+        ('UnderdampedPlant', 22.45, 0.8931, 0.0015)
+
+        Raises
+        ------
+        ParameterError
+            If the motor has L = 0 (its model is first order: use :meth:`first_order`).
+        """
+        (num,), (c2, c1, c0) = self.full_coefficients()
+        poles = self.full_poles_rad_s()
+        if c2 <= 0.0 or len(poles) != 2:
+            raise ParameterError(
+                "the motor has L = 0 (or a negligible one): its model is first order; "
+                "use first_order() with the dead time"
+            )
+        if poles[0].imag != 0.0:
+            wn = math.sqrt(c0 / c2)
+            return UnderdampedPlant(num / c0, wn, c1 / (2.0 * c2 * wn), delay_s)
+        return SecondOrderPlant(num / c0, -poles[0].real, -poles[1].real, delay_s)
 
     def to_control(self) -> control.TransferFunction:
         """Return the full second-order model as a python-control ``TransferFunction``."""
@@ -324,3 +359,91 @@ class SecondOrderPlant(RichDisplay):
     def to_dict(self) -> dict[str, Any]:
         """Return the plant as plain JSON/TOML data."""
         return {"k0": self.k0, "p1": self.p1, "p2": self.p2, "delay_s": self.delay_s}
+
+
+@dataclass(frozen=True, slots=True)
+class UnderdampedPlant(RichDisplay):
+    """G(s) = k0 wn^2/(s^2 + 2 zeta wn s + wn^2) e^(-s delay_s): a complex pole pair.
+
+    The (wn, zeta) form of the second-order model, beside the real-pole
+    :class:`SecondOrderPlant`: a motor whose L/R is comparable to J/b has complex
+    poles -zeta wn +- j wn sqrt(1 - zeta^2) (:meth:`MotorParameters.delayed`). The
+    guide's "a" of such a plant is its first-order reduction's pole wn/(2 zeta) (the
+    s^2 term dropped, as for the real pair): where the HF barrier is placed.
+
+    Examples
+    --------
+    >>> UnderdampedPlant(k0=20.0, wn_rad_s=30.0, zeta=0.5).full_coefficients()
+    ((18000.0,), (1.0, 30.0, 900.0))
+    """
+
+    k0: float
+    """Static gain in (rad/s)/V (> 0)."""
+    wn_rad_s: float
+    """Natural frequency wn in rad/s (> 0): the poles' distance from the origin."""
+    zeta: float
+    """Damping ratio, in (0, 1): the poles are complex."""
+    delay_s: float = 0.0
+    """Dead time in s (>= 0)."""
+
+    #: The valid range of each field given by a user.
+    BOUNDS: ClassVar[dict[str, v.Bound]] = {
+        "k0": FirstOrderPlant.BOUNDS["k0"],
+        "wn_rad_s": FirstOrderPlant.BOUNDS["a"],
+        "zeta": v.Bound(low=0.0, high=1.0, low_open=True, high_open=True, unit=""),
+        "delay_s": FirstOrderPlant.BOUNDS["delay_s"],
+    }
+
+    def __post_init__(self) -> None:
+        owner = ""  # messages name the key a model file writes: k0, wn_rad_s, zeta, delay_s
+        for name, unit in (("k0", "(rad/s)/V"), ("wn_rad_s", "rad/s"), ("zeta", "")):
+            object.__setattr__(self, name, v.positive(owner, name, getattr(self, name), unit))
+        object.__setattr__(self, "delay_s", v.nonnegative(owner, "delay_s", self.delay_s, "s"))
+        if not self.zeta < 1.0:
+            root = self.wn_rad_s * math.sqrt(self.zeta**2 - 1.0)
+            p1, p2 = self.zeta * self.wn_rad_s - root, self.zeta * self.wn_rad_s + root
+            raise ParameterError(
+                f"zeta = {self.zeta:g} >= 1 gives real poles: use SecondOrderPlant with "
+                f"p1 = {p1:g}, p2 = {p2:g} rad/s"
+            )
+
+    def full_coefficients(self) -> tuple[tuple[float], tuple[float, float, float]]:
+        """Return (num, den) of the delay-free part, highest power first."""
+        wn = self.wn_rad_s
+        return (self.k0 * wn * wn,), (1.0, 2.0 * self.zeta * wn, wn * wn)
+
+    def full_poles_rad_s(self) -> tuple[complex, ...]:
+        """Return the complex pair, negative imaginary part first (as the motor's).
+
+        Examples
+        --------
+        >>> UnderdampedPlant(k0=1.0, wn_rad_s=2.0, zeta=0.6).full_poles_rad_s()
+        ((-1.2-1.6j), (-1.2+1.6j))
+        """
+        half = complex(-self.zeta * self.wn_rad_s, self.wn_rad_s * math.sqrt(1 - self.zeta**2))
+        return half.conjugate(), half
+
+    def first_order(self) -> FirstOrderPlant:
+        """Return k0 a/(s + a) with the s^2 term dropped, a = wn/(2 zeta)."""
+        return FirstOrderPlant(self.k0, self.wn_rad_s / (2.0 * self.zeta), self.delay_s)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the plant as plain JSON/TOML data."""
+        return {
+            "k0": self.k0,
+            "wn_rad_s": self.wn_rad_s,
+            "zeta": self.zeta,
+            "delay_s": self.delay_s,
+        }
+
+
+def lab_pole_rad_s(
+    plant: FirstOrderPlant | SecondOrderPlant | UnderdampedPlant | MotorParameters,
+) -> float:
+    """Return the pole the guide calls a (the 10a barrier, the crossover against it), rad/s.
+
+    For a second-order plant it is the first-order reduction's pole (L neglected for the
+    motor's constants, the s^2 term dropped for an identified plant), as the second-order
+    synthesis places the barrier.
+    """
+    return plant.a if isinstance(plant, FirstOrderPlant) else plant.first_order().a

@@ -22,7 +22,7 @@ from typing import Any, TypeVar
 from motorloop.controller import PIController
 from motorloop.errors import DataError
 from motorloop.fileio import write_text_atomic
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
 from motorloop.pid import PIDController
 from motorloop.specs import Specs
 
@@ -53,6 +53,7 @@ _KINDS: dict[str, type] = {
         MotorParameters,
         FirstOrderPlant,
         SecondOrderPlant,
+        UnderdampedPlant,
         PIController,
         PIDController,
         Specs,

@@ -243,7 +243,9 @@ def _human(s: dict[str, Any]) -> str:
             f"  k1 = {s['k1']:.6g} V/rad   z = {s['z']:.6g} rad/s   "
             f"(kp = {s['kp']:.6g}, ki = {s['ki']:.6g})",
             f"  crossover {s['crossover_rad_s']:.6g} rad/s, PM {s['phase_margin_deg']:.3f} deg, "
-            f"GM {gm}, delay margin {s['delay_margin_s']:.6g} s, HF {s['hf_gain_db']:.3f} dB",
+            f"GM {gm}, delay margin {s['delay_margin_s']:.6g} s, HF {s['hf_gain_db']:.3f} dB "
+            f"(beyond {s['hf_barrier_rad_s']:.4g} rad/s)",
+            *([f"  {s['lab_pole']}"] if "lab_pole" in s else []),
             f"  binding: {', '.join(s['binding']) or 'none'}",
             *_edge_warning(s),
             *([f"  model: {s['model_used']}"] if s.get("model_used") else []),

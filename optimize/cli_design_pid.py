@@ -83,19 +83,10 @@ def _plant(args: argparse.Namespace, impl: Any) -> tuple[Any, Any, Any, str]:
 def _delayed(plant: Any, impl: Any) -> Any:
     if impl is None or impl.total_s == 0.0:
         return plant
-    from motorloop.model import MotorParameters, SecondOrderPlant
+    from motorloop.model import MotorParameters
 
     if isinstance(plant, MotorParameters):
-        # The full model as its two real poles, so that it can carry the delay.
-        poles = plant.full_poles_rad_s()
-        if any(p.imag != 0.0 for p in poles):
-            raise DataError(
-                "this motor's full model has complex poles, which the PID designer cannot "
-                "delay yet: give --implementation-delay 0 (a continuous PID)"
-            )
-        (num,), (_, _, den0) = plant.full_coefficients()
-        p1, p2 = sorted(-p.real for p in poles)
-        return SecondOrderPlant(k0=num / den0, p1=p1, p2=p2, delay_s=impl.total_s)
+        return plant.delayed(impl.total_s)
     return replace(plant, delay_s=plant.delay_s + impl.total_s)
 
 

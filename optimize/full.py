@@ -8,20 +8,25 @@ spec is still one frequency, but the crossover has no closed form. It becomes a
 decision variable with the equality |L(j w_c)| = 1, as does the frequency w_g where
 |L| = 10^(-gm/20) for the gain margin. Units are normalised by p1, variables are logs.
 The HF barrier sits at hf_factor a, with a the lab's first-order pole of the motor.
+
+A complex pole pair (:class:`~motorloop.model.UnderdampedPlant`, or a motor whose L/R is
+comparable to J/b) breaks that argument: the resonance can lift |L| back above 1, so
+the crossover need not be unique. Such a plant is designed by a search over the zero with
+the margin engine, over every crossover, as its constraint (:func:`_design_resonant`).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from motorloop.controller import PIController
-from motorloop.errors import ParameterError, SolverError
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.errors import InfeasibleSpecsError, ParameterError, SolverError
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.layout import Layout
 from motorloop.optimize.loop_margins import LoopFigures, violated
@@ -29,12 +34,22 @@ from motorloop.optimize.result import PIDesign
 from motorloop.optimize.solve import ACCEPTED_STATUSES, ACTIVE_TOL, FEASIBILITY_TOL
 from motorloop.specs import SPEC_NAMES, Specs, db_to_ln, delay_margin_s
 
-__all__ = ["design_full", "full_figures", "full_poles"]
+__all__ = ["design_full", "full_figures", "full_poles", "has_complex_poles", "FullPlant"]
 
 _NAMES = SPEC_NAMES
 
 
-def full_poles(motor: MotorParameters | SecondOrderPlant) -> tuple[float, float, float]:
+#: The plants this module designs for: the motor's constants, or a second-order model.
+FullPlant = MotorParameters | SecondOrderPlant | UnderdampedPlant
+
+
+def has_complex_poles(motor: FullPlant) -> bool:
+    """Whether the plant's two poles are a complex pair (the frequency-grid design)."""
+    poles = motor.full_poles_rad_s()
+    return len(poles) == 2 and poles[0].imag != 0.0
+
+
+def full_poles(motor: FullPlant) -> tuple[float, float, float]:
     """Return (k0, p1, p2): the static gain and the two real poles' *speeds*, p1 <= p2, rad/s.
 
     This module writes G = k0 p1 p2/((s + p1)(s + p2)), so its p1, p2 are the negated
@@ -125,7 +140,7 @@ def _crossing(mag_log: Any, lo: float = 1e-9, hi: float = 1e9) -> float:
 
 
 def design_full(
-    motor: MotorParameters | SecondOrderPlant,
+    motor: FullPlant,
     specs: Specs | None = None,
     *,
     objective: Objective | str = Objective.KI,
@@ -134,17 +149,18 @@ def design_full(
 ) -> PIDesign:
     """Design the PI controller for the full second-order motor model.
 
-    ``motor`` is a :class:`MotorParameters` (its inductance kept) or a measured
-    :class:`SecondOrderPlant`; both give the two real poles and the first-order
-    reduction the HF spec is placed against. Starts from the first-order design of the
-    same motor (the guide's reduction), solves with IPOPT then polishes with SQP, and
-    verifies every spec on the full model with the exact delay (a dense phase scan for
-    the gain margin).
+    ``motor`` is a :class:`MotorParameters` (its inductance kept), a measured
+    :class:`SecondOrderPlant`, or an :class:`UnderdampedPlant`; each gives its two poles
+    and the first-order reduction the HF spec is placed against. Real poles: starts
+    from the first-order design of the same motor (the guide's reduction), solves with
+    IPOPT then polishes with SQP, and verifies every spec on the full model with the
+    exact delay (a dense phase scan for the gain margin). A complex pair: the
+    search over the zero with the margin engine as the constraint (:func:`_design_resonant`).
 
     Raises
     ------
     ParameterError
-        For L = 0, complex poles, or an objective other than ki/crossover.
+        For L = 0, or an objective other than ki/crossover (ki only for a complex pair).
     SolverError
         If no start converges to a design that meets every spec.
     """
@@ -153,6 +169,8 @@ def design_full(
     specs, objective = specs or Specs(), Objective(objective)
     if objective is Objective.ENERGY:
         raise ParameterError("the energy objective is defined for the first-order model only")
+    if has_complex_poles(motor):
+        return _design_resonant(motor, specs, objective, safety, dead_time_s)
     k0, p1, p2 = full_poles(motor)
     reduced = motor.first_order()
     first = design_pi(FirstOrderPlant(k0, p1, dead_time_s), specs, safety=safety)
@@ -289,7 +307,7 @@ def _start(k1, z, k0, p1, p2, log_gm) -> list[float]:  # noqa: ANN001
 
 
 def full_figures(
-    motor: MotorParameters | SecondOrderPlant,
+    motor: FullPlant,
     pi: PIController,
     specs: Specs,
     dead_time_s: float = 0.0,
@@ -322,3 +340,93 @@ def full_figures(
     own = math.pi + float(np.interp(wc, grid, phase(grid, dead_time_s)))
     hf = 20 * math.log10(abs(loop(specs.hf_factor * motor.first_order().a, 0.0)))
     return LoopFigures(wc, math.degrees(pm), gm, w180, delay_margin_s(own, wc), hf, math.nan)
+
+
+def _design_resonant(
+    motor: FullPlant, specs: Specs, objective: Objective, safety: float, dead_time_s: float
+) -> PIDesign:
+    """Design on a complex pole pair with the margin engine itself as the constraint.
+
+    The loop's plant is the motor's full model with ``dead_time_s`` (an
+    :class:`UnderdampedPlant`). At a fixed zero z every spec holds for small k1 and is
+    lost, one after another, as k1 grows, so ki = k1 has a largest feasible value
+    k1_max(z), found by bisection in ln k1 with the exact figures (every crossover,
+    :func:`~motorloop.optimize.pid_figures.exact_figures`). The design maximises
+    k1_max over ln z: a scan of 13 points over [min(wn, a)/100, 100 max(wn, a)], then
+    SciPy's bounded Brent search between the best point's neighbours, then k1 to a
+    relative 1e-9. Every controller it returns was found feasible by the exact engine.
+    (A frequency-grid NLP is conservative here: its GM rows near a sharp resonance hold
+    points that are not phase crossovers, and it settled on z 50 times too large.)
+    """
+    from scipy.optimize import minimize_scalar
+
+    from motorloop.optimize.pid_figures import at_edge, exact_figures, misses
+
+    if objective is not Objective.KI:
+        raise ParameterError(
+            f"the {objective.value} objective needs real poles; this plant has a complex "
+            "pair: use the ki objective"
+        )
+    plant = (
+        motor.delayed(dead_time_s)
+        if isinstance(motor, MotorParameters)
+        else replace(motor, delay_s=dead_time_s)
+    )
+    reduced = motor.first_order()  # the guide's a: where the barrier is, as lab_pole_rad_s
+    barrier = specs.hf_factor * reduced.a
+    wn = math.sqrt(plant.full_coefficients()[1][2])
+
+    def feasible(k1: float, z: float) -> bool:  # strictly: every bound met with no slack
+        exact = exact_figures(plant, PIController(k1, z), specs, barrier_rad_s=barrier)
+        return not misses(exact, specs, safety, 0.0)
+
+    guess = 0.1 * reduced.a / reduced.k0
+
+    def k1_max(z: float, rel: float) -> float:
+        lo = guess
+        while not feasible(lo, z):
+            lo /= 8.0
+            if lo < guess * 1e-12:
+                return 0.0
+        hi = 8.0 * lo
+        while feasible(hi, z):
+            lo, hi = hi, 8.0 * hi
+            if hi > guess * 1e12:
+                return lo
+        while hi / lo > 1.0 + rel:
+            mid = math.sqrt(lo * hi)
+            lo, hi = (mid, hi) if feasible(mid, z) else (lo, mid)
+        return lo
+
+    log_z = np.linspace(math.log(min(wn, reduced.a) / 100), math.log(100 * max(wn, reduced.a)), 13)
+    scan = [k1_max(math.exp(lz), 1e-2) for lz in log_z]
+    best = int(np.argmax(scan))
+    if scan[best] <= 0.0:
+        raise InfeasibleSpecsError(
+            "no PI meets the specs on this plant's complex pole pair "
+            f"(wn = {wn:.4g} rad/s) at any zero: relax them",
+            conflicting=("pm",),
+        )
+    bounds = (log_z[max(best - 1, 0)], log_z[min(best + 1, len(log_z) - 1)])
+    found = minimize_scalar(
+        lambda lz: -k1_max(math.exp(lz), 1e-6), bounds=bounds, method="bounded",
+        options={"xatol": 1e-4},
+    )  # fmt: skip
+    z = math.exp(found.x) if -found.fun >= scan[best] else math.exp(log_z[best])
+    pi = PIController(k1_max(z, 1e-9), z)
+    exact = exact_figures(plant, pi, specs, barrier_rad_s=barrier)
+    if misses(exact, specs, safety, 0.0):  # bisection returns feasible points only
+        raise SolverError("the exact search returned a PI that misses a spec: please report it")
+    return PIDesign(
+        plant=motor,
+        specs=specs,
+        controller=pi,
+        objective=objective,
+        safety=safety,
+        figures=exact.figures,
+        binding=tuple(n for n in _NAMES if n in at_edge(exact, specs, safety)),
+        multipliers={},
+        status="Search_Converged",
+        iterations=int(found.nfev),
+        method="exact search (complex poles)",
+    )

@@ -21,10 +21,10 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.errors import InfeasibleSpecsError, MotorloopError, ParameterError, SolverError
-from motorloop.loop import PlantKind, lab_pole_rad_s, plant_coefficients
-from motorloop.model import FirstOrderPlant
+from motorloop.loop import PlantKind, plant_coefficients
+from motorloop.model import FirstOrderPlant, lab_pole_rad_s
 from motorloop.optimize.encode import Objective
-from motorloop.optimize.pid_figures import ExactFigures, exact_figures, misses
+from motorloop.optimize.pid_figures import ExactFigures, at_edge, exact_figures, misses
 from motorloop.optimize.pid_nlp import PIDCase, PIDSolution, solve_pid
 from motorloop.optimize.pid_result import PIComparison, PIDDesign
 from motorloop.pid import PIDController
@@ -65,7 +65,7 @@ def design_pid(
 
     Parameters
     ----------
-    plant : FirstOrderPlant, SecondOrderPlant or MotorParameters
+    plant : FirstOrderPlant, SecondOrderPlant, UnderdampedPlant or MotorParameters
         The nominal plant, with its dead time (the loop's implementation delay added).
     specs : Specs, optional
         The hard specs and their semantics (default: the guide's, lab semantics).
@@ -157,13 +157,13 @@ def _problem(
 
 def _pi_start(problem: _Problem) -> tuple[Any, str]:
     """Return (the PI optimum on the same specs, or None; why there is none)."""
-    from motorloop.model import MotorParameters, SecondOrderPlant
+    from motorloop.model import MotorParameters, SecondOrderPlant, UnderdampedPlant
 
     plant, specs = problem.plants[0], problem.specs
     options: dict[str, Any] = {"objective": problem.objective, "safety": problem.safety}
     wants_grid = specs.ms_max is not None or specs.disk_margin_min is not None
     try:
-        if isinstance(plant, MotorParameters | SecondOrderPlant):
+        if isinstance(plant, MotorParameters | SecondOrderPlant | UnderdampedPlant):
             from motorloop.optimize.full import design_full
 
             if len(problem.plants) > 1 or wants_grid or problem.objective is Objective.ENERGY:
@@ -402,26 +402,13 @@ def _design(
 
 
 def _at_edge(names: tuple[str, ...], per: list[ExactFigures], problem: _Problem) -> tuple[str, ...]:
-    """Keep the solver's binding rows whose spec the exact figures meet at its edge.
+    """Keep the solver's binding rows whose spec some plant's exact figure meets at its edge.
 
-    A grid row can carry a multiplier where the spec itself has room (the big-M rows
-    near a crossover); a spec binds when some plant's exact figure is on its bound.
+    Specs the solver has no row for (its own bounds, e.g. ``kp_bound``) are kept.
     """
-    s = problem.specs.tightened(problem.safety)
-
-    def edge(name: str, e: ExactFigures) -> bool:
-        f = e.figures
-        return {
-            "pm": abs(f.phase_margin_deg - s.pm_deg) < 1e-3,
-            "gm": abs(f.gain_margin_db - s.gm_db) < 1e-3,
-            "hf": abs(f.hf_gain_db - s.hf_gain_db) < 1e-3,
-            "delay": abs(f.delay_margin_s - s.delay_s) <= 1e-4 * s.delay_s,
-            "ms": s.ms_max is not None and abs(e.sensitivity_peak - s.ms_max) < 1e-4 * s.ms_max,
-            "disk": s.disk_margin_min is not None
-            and abs(e.disk_alpha - s.disk_margin_min) < 1e-4 * s.disk_margin_min,
-        }.get(name, True)
-
-    return tuple(n for n in names if any(edge(n, e) for e in per))
+    edges = {n for e in per for n in at_edge(e, problem.specs, problem.safety)}
+    known = ("pm", "gm", "hf", "delay", "ms", "disk")
+    return tuple(n for n in names if n in edges or n not in known)
 
 
 def _worst(per: list[ExactFigures]) -> Any:

@@ -18,7 +18,14 @@ from motorloop.loop import ControllerKind, Loop, PlantKind
 from motorloop.optimize.loop_margins import LoopFigures, violated
 from motorloop.specs import Semantics, Specs
 
-__all__ = ["ExactFigures", "exact_figures", "misses", "step_energy_v2_s", "control_peak_v"]
+__all__ = [
+    "ExactFigures",
+    "exact_figures",
+    "misses",
+    "at_edge",
+    "step_energy_v2_s",
+    "control_peak_v",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +72,26 @@ def exact_figures(
         energy_v2_s=step_energy_v2_s(plant, controller),
     )
     return ExactFigures(figures, stable, float(ms), float(alpha))
+
+
+def at_edge(exact: ExactFigures, specs: Specs, safety: float) -> tuple[str, ...]:
+    """Return the specs (tightened by ``safety``) whose exact figure sits on its bound.
+
+    A solver's multiplier can mark a grid row where the spec itself has room (the big-M
+    rows near a crossover); a spec binds when the exact figure is on its bound: within
+    1e-3 deg or dB, or 1e-4 relative for the delay, Ms and the disk margin.
+    """
+    s, f = specs.tightened(safety), exact.figures
+    edge = {
+        "pm": abs(f.phase_margin_deg - s.pm_deg) < 1e-3,
+        "gm": abs(f.gain_margin_db - s.gm_db) < 1e-3,
+        "hf": abs(f.hf_gain_db - s.hf_gain_db) < 1e-3,
+        "delay": abs(f.delay_margin_s - s.delay_s) <= 1e-4 * s.delay_s,
+        "ms": s.ms_max is not None and abs(exact.sensitivity_peak - s.ms_max) < 1e-4 * s.ms_max,
+        "disk": s.disk_margin_min is not None
+        and abs(exact.disk_alpha - s.disk_margin_min) < 1e-4 * s.disk_margin_min,
+    }
+    return tuple(name for name, on in edge.items() if on)
 
 
 def misses(exact: ExactFigures, specs: Specs, safety: float, tol: float = 1e-7) -> list[str]:

@@ -21,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
 from motorloop.optimize.result import PIDesign
 from motorloop.specs import Specs
 
@@ -95,7 +95,7 @@ def design_from_model_file(
         return design_full(plant, specs, dead_time_s=dead, **allowed)
     if impl is not None:
         plant = replace(plant, delay_s=plant.delay_s + impl.total_s)
-    if isinstance(plant, SecondOrderPlant):
+    if isinstance(plant, SecondOrderPlant | UnderdampedPlant):
         design = design_full(plant, specs, dead_time_s=plant.delay_s, **allowed)
     elif model.box is None:
         design = design_pi(plant, specs, **options)

@@ -7,7 +7,13 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.display import RichPlot
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import (
+    FirstOrderPlant,
+    MotorParameters,
+    SecondOrderPlant,
+    UnderdampedPlant,
+    lab_pole_rad_s,
+)
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.loop_margins import LoopFigures
 from motorloop.specs import Specs
@@ -27,7 +33,7 @@ class PIDesign(RichPlot):
     (('pm', 'hf'), 'Solve_Succeeded')
     """
 
-    plant: FirstOrderPlant | MotorParameters | SecondOrderPlant
+    plant: FirstOrderPlant | MotorParameters | SecondOrderPlant | UnderdampedPlant
     """The (nominal) plant the design is for: first-order, or a second-order model."""
     specs: Specs
     """The specs every figure was checked against."""
@@ -87,7 +93,14 @@ class PIDesign(RichPlot):
             "status": self.status,
             "iterations": self.iterations,
             "method": self.method,
+            "hf_barrier_rad_s": self.specs.hf_factor * lab_pole_rad_s(self.plant),
         }
+        if not isinstance(self.plant, FirstOrderPlant):
+            how = "L neglected" if isinstance(self.plant, MotorParameters) else "s^2 dropped"
+            data["lab_pole"] = (
+                f"a = {lab_pole_rad_s(self.plant):.6g} rad/s, the first-order reduction's "
+                f"pole ({how}): where the HF barrier hf_factor a is placed"
+            )
         if self.model_used:
             data["model_used"] = self.model_used
         if self.worst_case is not None:

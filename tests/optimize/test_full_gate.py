@@ -108,7 +108,7 @@ def test_full_model_design_over_random_motors_is_the_brute_force_optimum(
     scaled = {"R": sym["R"] * r, "L": sym["L"] * inductance, "J": sym["J"] * j}
     motor = MotorParameters.from_symbols(**{**sym, **scaled})
     _, (d2, d1, d0) = motor.full_coefficients()
-    assume(d1 * d1 > 4.1 * d2 * d0)  # real poles: complex ones are refused by design_full
+    assume(d1 * d1 > 4.1 * d2 * d0)  # real poles (a complex pair: test_full_resonant.py)
     specs = Specs(semantics=semantics)
     k0, p1, p2 = full_poles(motor)
     d = design_full(motor, specs)
