@@ -9,7 +9,7 @@ the domain folders.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 from motorloop import _formulas as formulas
@@ -428,13 +428,8 @@ class UnderdampedPlant(RichDisplay):
         return FirstOrderPlant(self.k0, self.wn_rad_s / (2.0 * self.zeta), self.delay_s)
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the plant as plain JSON/TOML data."""
-        return {
-            "k0": self.k0,
-            "wn_rad_s": self.wn_rad_s,
-            "zeta": self.zeta,
-            "delay_s": self.delay_s,
-        }
+        """Return the plant as plain JSON/TOML data: its fields."""
+        return asdict(self)
 
 
 def lab_pole_rad_s(
