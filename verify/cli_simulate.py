@@ -12,7 +12,8 @@ tachometer, from ``motorloop.plant.dynamics``); ``--k0`` and ``--a`` are then re
 ``stable`` in the output is the margin engine's exact closed-loop stability of the linear
 continuous-time loop with every delay in it (for ``--bench``, the full second-order
 motor model), never a guess from the record; ``settles`` says whether the simulated
-record settled within ``--duration``.
+record ends settled (inside the settling band of the reference, and converging) within
+``--duration``, ``converging`` only that its error is bounded and not growing.
 """
 
 from __future__ import annotations
@@ -183,25 +184,35 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         write_text_atomic(args.output, result.to_csv())
     m = result.metrics
+    settled = _settled(result, args.reference)
+    end_s = float(result.time_s[-1])
+    peak = "none (monotone)" if math.isnan(m.peak_time_s) else f"{m.peak_time_s:.4g} s"
+    if not math.isnan(m.peak_time_s) and m.peak_time_s >= end_s:
+        peak += " (the end of the record, not a peak inside it)"
     human = "\n".join(
         [
             f"overshoot      {m.overshoot_percent:.4g} %",
-            "peak time      "
-            + (f"{m.peak_time_s:.4g} s" if not math.isnan(m.peak_time_s) else "none (monotone)"),
+            f"peak time      {peak}",
             f"rise time      {m.rise_time_s:.4g} s (10-90 %)",
             f"settling time  {m.settling_time_s:.4g} s ({100 * m.settling_band:g} %)",
             f"steady error   {m.steady_state_error:.4g}",
             f"peak |u|       {m.u_peak:.4g} V, steady u {m.u_final:.4g} V, transient energy "
             f"int (u - u_final)^2 dt {m.u_transient_energy:.4g} V^2 s",
             f"closed loop    {'stable' if exact.stable else 'UNSTABLE'} (margin engine, "
-            f"delay margin {exact.delay_margin_s:.4g} s); the record "
-            f"{'settles' if result.stable else 'does NOT settle'} in {args.duration:g} s",
+            f"delay margin {exact.delay_margin_s:.4g} s); "
+            + (
+                f"the record settles within its {args.duration:g} s"
+                if settled
+                else f"the record has NOT settled by its end ({args.duration:g} s): the "
+                "metrics describe a transient still under way; give a longer --duration"
+            ),
         ]
     )
     payload = {
         **result.to_dict(),
         "stable": exact.stable,
-        "settles": result.stable,
+        "settles": settled,
+        "converging": result.stable,
         "delay_margin_s": exact.delay_margin_s,
     }
     emit(args, payload, human)
@@ -229,3 +240,15 @@ def _exact_margins(plant: Any, controller: Any, extra_delay_s: float) -> Any:
             controller.coefficients(), plant.motor.full_coefficients(), delay_s=extra_delay_s
         )
     return margins(loop)
+
+
+def _settled(result: Any, step_v: float) -> bool:
+    """Whether the record ends inside the settling band around the reference, converging.
+
+    ``result.stable`` (:func:`~motorloop.verify.simulation.settles`) says the error is
+    bounded and not growing; a slow loop, or one whose delay has not acted yet, passes it
+    far from the reference. Settled also asks |r - y| at the end within the band.
+    """
+    m = result.metrics
+    band = m.settling_band * max(abs(step_v), 1e-12)
+    return bool(result.stable) and bool(abs(m.steady_state_error) <= band)

@@ -55,9 +55,13 @@ def test_simulate_stable_flag_is_the_margin_engines_exact_stability(cli):
         assert_allclose(
             payload["delay_margin_s"], margins(LAB.with_delay(delay)).delay_margin_s, rtol=1e-12
         )
-    # Over a 1 s record the 5 s delay has not acted yet: the record "settles", wrongly,
-    # which is why the flag no longer comes from the record.
-    assert payload["settles"] is True
+    # Over a 1 s record the 5 s delay has not acted yet: the record's error is steady (it
+    # "converges"), which is why the stable flag does not come from the record; and it is
+    # 100 % of the step, so the record has not settled.
+    assert payload["converging"] is True and payload["settles"] is False
+    assert (
+        "has NOT settled" in cli(f"simulate --k0 2 --a 40 --k1 5 --z 40 --dead-time {delay!r}").out
+    )
 
 
 def test_text_tables_are_read_within_a_small_multiple_of_their_size():

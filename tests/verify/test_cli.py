@@ -1,4 +1,5 @@
 import json
+import math
 import subprocess
 import sys
 
@@ -175,3 +176,20 @@ def test_simulate_on_the_embedded_bench(capsys):
     assert out["stable"] is True and out["u_peak"] <= 5.0
     # Coulomb friction and the dead zone leave a small error; the integrator keeps it small.
     assert abs(out["steady_state_error"]) < 0.5
+
+
+def test_simulate_says_settled_only_when_the_record_ends_at_the_reference(capsys):
+    # z = a: the closed loop is first order with time constant 1/(k0 k1) = 1/(2 * 0.5) = 1 s,
+    # so a 1 s record ends at 1 - e^-1 = 63 % of the step: converging, not settled.
+    argv = ["simulate", "--k0", "2", "--a", "40", "--k1", "0.5", "--z", "40"]
+    short = _json(capsys, [*argv, "--json"])
+    assert short["converging"] is True and short["settles"] is False
+    assert abs(short["final_value"] - (1 - math.exp(-1))) < 0.01
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "has NOT settled by its end (1 s)" in text
+    # The largest sample of a rising record is its last: not a peak.
+    assert "1 s (the end of the record, not a peak inside it)" in text
+    # Five time constants later it is within the 2 % band: settled.
+    long = _json(capsys, [*argv, "--duration", "6", "--json"])
+    assert long["settles"] is True and long["settling_time_s"] < 6.0
