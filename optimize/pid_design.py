@@ -292,7 +292,11 @@ def _solve_rounds(
         )
         if not solution.succeeded:
             return solution, None
-        per = _measure(problem, solution.controller)
+        try:
+            per = _measure(problem, solution.controller)
+        except ParameterError as err:  # e.g. a zero so fast that the delay's crossovers
+            # below the engine's search limit are too many to search: not certifiable
+            return replace(solution, status=f"not measurable ({str(err).splitlines()[0]})"), None
         missed = _shortfalls(problem, per)
         if not any(misses(e, problem.specs, problem.safety) for e in per):
             return solution, per

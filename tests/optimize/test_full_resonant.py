@@ -152,3 +152,19 @@ def test_a_model_file_may_hold_the_underdamped_kind(tmp_path):
     plant = UnderdampedPlant(k0=20.0, wn_rad_s=30.0, zeta=0.3, delay_s=0.002)
     path.write_text(json.dumps({"kind": "UnderdampedPlant", **plant.to_dict()}))
     assert load_model(path).plant == plant
+
+
+def test_a_pid_answer_the_margin_engine_cannot_measure_falls_back_to_the_pi():
+    # On this resonant plant with 11.5 ms of delay IPOPT's PID has kp = 1.5e-8: a zero
+    # near 5e6 rad/s puts ~9e4 phase crossovers below the engine's search limit. That
+    # answer cannot be certified; the PI optimum is kept and the status says why.
+    from motorloop.optimize.pid_design import design_pid
+
+    plant = UnderdampedPlant(20.0, 30.0, 0.3, 0.0115)
+    d = design_pid(plant, Specs(), safety=0.01)
+    assert d.comparison is not None
+    assert d.controller.ki >= d.comparison.controller.ki * (1 - 1e-12)
+    barrier = Specs().hf_factor * plant.first_order().a
+    assert not misses(
+        exact_figures(plant, d.controller, Specs(), barrier_rad_s=barrier), Specs(), 0.01
+    )
