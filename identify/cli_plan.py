@@ -68,15 +68,18 @@ def run(args: argparse.Namespace) -> int:
     if args.output:
         check_output_file(args.output)
     unit = FreqUnit.parse(args.freq_unit) or FreqUnit.HZ  # the default is Hz
-    a = args.a
+    a, which = args.a, ""
     if args.model:
-        from motorloop.model import FirstOrderPlant
-        from motorloop.serialize import load
+        from motorloop.identify.loadmodel import load_model
+        from motorloop.model import FirstOrderPlant, lab_pole_rad_s
 
-        a = load(FirstOrderPlant, args.model).a
+        loaded = load_model(args.model)  # the one rule every --model reads by
+        a = lab_pole_rad_s(loaded.plant)
+        if not isinstance(loaded.plant, FirstOrderPlant):
+            which = f" (from {loaded.source}: its first-order reduction's pole)"
     plan = plan_experiment(a, count=args.count, measure_periods=args.periods)
     lines = [
-        f"frequency-response plan for a = {plan.a_prior_rad_s:g} rad/s "
+        f"frequency-response plan for a = {plan.a_prior_rad_s:g} rad/s{which} "
         "(range [a/10, 5a], guide 3.4)",
         "",
     ]

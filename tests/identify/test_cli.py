@@ -221,3 +221,15 @@ def test_plan_needs_a_prior(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["plan"])
     assert exc.value.code == 2
+
+
+def test_plan_takes_any_model_file_by_the_one_rule(tmp_path, capsys):
+    # A motor-parameter file plans around the guide's a of its full model (L neglected),
+    # as design and verify read the same file; it used to be refused as no FirstOrderPlant.
+    from motorloop.defaults import LAB_MOTOR
+
+    motor = tmp_path / "motor.json"
+    motor.write_text(json.dumps(LAB_MOTOR.symbol_values()))
+    assert main(["plan", "--model", str(motor), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["a_prior_rad_s"] == pytest.approx(LAB_MOTOR.first_order().a, rel=1e-12)
