@@ -94,7 +94,8 @@ def first_order_of(
         raise DataError(
             f"{path}: holds a {doc['kind']!r}; --model needs a model file (kind "
             "IdentifiedModel or FirstOrderPlant: k0, a, delay_s, as `motorloop identify -o` "
-            "writes) or a motor-parameter file (R, L, Ke, Kn, J, b)"
+            "writes), a SecondOrderPlant or UnderdampedPlant, or a motor-parameter file "
+            "(R, L, Ke, Kn, J, b)"
         )
     nested = isinstance(doc.get("plant"), dict)
     body = dict(doc["plant"]) if nested else dict(doc)

@@ -64,6 +64,7 @@ from motorloop.discretisation import AntiWindup, Discretisation
 from motorloop.errors import ParameterError
 from motorloop.limits import clamp_voltage
 from motorloop.pid import PIDController
+from motorloop.plain import named
 
 __all__ = [
     "Discretisation",
@@ -191,17 +192,8 @@ class DiscretePIGains:
 
     def to_dict(self) -> dict[str, object]:
         """Return the gains as plain data."""
-        return {
-            "kp": self.kp,
-            "c0": self.c0,
-            "c1": self.c1,
-            "u_min_v": self.u_min_v,
-            "u_max_v": self.u_max_v,
-            "kb": self.kb,
-            "sample_time_s": self.sample_time_s,
-            "method": str(self.method),
-            "anti_windup": str(self.anti_windup),
-        }
+        gains = named(self, "kp", "c0", "c1", "u_min_v", "u_max_v", "kb", "sample_time_s")
+        return {**gains, "method": str(self.method), "anti_windup": str(self.anti_windup)}
 
 
 def pi_filter(kp: Any, c0: Any, c1: Any) -> tuple[np.ndarray, np.ndarray]:

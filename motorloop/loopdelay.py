@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from motorloop.errors import DataError, ParameterError
+from motorloop.plain import named
 
 __all__ = ["ImplementationDelay", "CONTINUOUS", "read_implementation_delay"]
 
@@ -95,13 +96,9 @@ class ImplementationDelay:
 
     def to_dict(self) -> dict[str, float]:
         """Return the file form: the period, its parts and the total, in s."""
-        return {
-            "sample_period_s": self.sample_period_s,
-            "computation_samples": self.computation_samples,
-            "zoh_s": self.zoh_s,
-            "computation_s": self.computation_s,
-            "total_s": self.total_s,
-        }
+        return named(
+            self, "sample_period_s", "computation_samples", "zoh_s", "computation_s", "total_s"
+        )
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any]) -> ImplementationDelay:

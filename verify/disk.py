@@ -32,10 +32,24 @@ from typing import Any
 
 import numpy as np
 
+from motorloop.plain import named
+
 from .rational import RationalLoop
 from .sensitivity import Response, focus_grid, loop_grid, peak_of
 
 __all__ = ["DiskMargin", "disk_margin", "disk_margin_on_grid", "disk_from_alpha", "disk_factor"]
+
+
+#: The keys of the ``disk_margin`` JSON object, in its order.
+_KEYS = (
+    "alpha",
+    "skew",
+    "frequency_rad_s",
+    "gain_low",
+    "gain_high",
+    "gain_margin_db",
+    "phase_margin_deg",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,15 +77,7 @@ class DiskMargin:
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``disk_margin`` JSON object."""
-        return {
-            "alpha": self.alpha,
-            "skew": self.skew,
-            "frequency_rad_s": self.frequency_rad_s,
-            "gain_low": self.gain_low,
-            "gain_high": self.gain_high,
-            "gain_margin_db": self.gain_margin_db,
-            "phase_margin_deg": self.phase_margin_deg,
-        }
+        return named(self, *_KEYS)
 
 
 def disk_factor(delta: complex, skew: float) -> complex:

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from motorloop.display import RichDisplay, Row, auto_rows
+from motorloop.plain import named
 
 from ._poly import add, axis_roots, continuous_phase, jw_parts, roots_of
 from .crossovers import dedupe_sorted, gain_crossover_frequencies, polish_roots
@@ -93,6 +94,17 @@ class PhaseCrossover:
         return _db(self.gain_margin)
 
 
+#: The headline's JSON keys, the first of every margins payload, in their order.
+_HEADLINE_KEYS = (
+    "gain_margin",
+    "gain_margin_db",
+    "phase_margin_deg",
+    "gain_crossover_rad_s",
+    "phase_crossover_rad_s",
+    "delay_margin_s",
+)
+
+
 @dataclass(frozen=True, slots=True)
 class HeadlineMargins:
     """The reported margins every engine shares: continuous, sampled and measured loops.
@@ -120,14 +132,7 @@ class HeadlineMargins:
 
     def headline_dict(self) -> dict[str, Any]:
         """Return the headline's JSON keys, the first of every margins payload."""
-        return {
-            "gain_margin": self.gain_margin,
-            "gain_margin_db": self.gain_margin_db,
-            "phase_margin_deg": self.phase_margin_deg,
-            "gain_crossover_rad_s": self.gain_crossover_rad_s,
-            "phase_crossover_rad_s": self.phase_crossover_rad_s,
-            "delay_margin_s": self.delay_margin_s,
-        }
+        return named(self, *_HEADLINE_KEYS)
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,8 +27,26 @@ import numpy as np
 
 from motorloop.display import RichDisplay
 from motorloop.errors import DataError
+from motorloop.plain import named
 
 __all__ = ["StepMetrics", "step_metrics", "check_time_vector"]
+
+
+#: The keys of a step-metrics payload, in its order (every field; the times first after
+#: the overshoot, as the CLI prints them).
+_PAYLOAD_KEYS = (
+    "overshoot_percent",
+    "peak_time_s",
+    "rise_time_s",
+    "settling_time_s",
+    "steady_state_error",
+    "final_value",
+    "u_peak",
+    "u_energy",
+    "u_final",
+    "u_transient_energy",
+    "settling_band",
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,19 +78,7 @@ class StepMetrics(RichDisplay):
 
     def to_dict(self) -> dict[str, Any]:
         """Return the metrics as plain data (arrays become lists)."""
-        return {
-            "overshoot_percent": self.overshoot_percent,
-            "peak_time_s": self.peak_time_s,
-            "rise_time_s": self.rise_time_s,
-            "settling_time_s": self.settling_time_s,
-            "steady_state_error": self.steady_state_error,
-            "final_value": self.final_value,
-            "u_peak": self.u_peak,
-            "u_energy": self.u_energy,
-            "u_final": self.u_final,
-            "u_transient_energy": self.u_transient_energy,
-            "settling_band": self.settling_band,
-        }
+        return named(self, *_PAYLOAD_KEYS)
 
 
 def check_time_vector(time_s: Any, *, minimum: int = 3) -> np.ndarray:

@@ -11,6 +11,7 @@ from motorloop.defaults import DEFAULT_QUESTION
 from motorloop.errors import ParameterError
 from motorloop.loopdelay import ImplementationDelay
 from motorloop.optimize.encode import Objective
+from motorloop.plain import named
 from motorloop.specs import Specs
 from motorloop.validate import Bound
 
@@ -72,12 +73,7 @@ class FleetConfig:
 
     def design_options(self) -> dict[str, Any]:
         """Return the keyword options of :func:`~motorloop.optimize.design_many`."""
-        return {
-            "objective": self.objective,
-            "safety": self.safety,
-            "z_min_rad_s": self.z_min_rad_s,
-            "target_crossover_rad_s": self.target_crossover_rad_s,
-        }
+        return named(self, "objective", "safety", "z_min_rad_s", "target_crossover_rad_s")
 
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as plain JSON data (the partition key hashes this)."""

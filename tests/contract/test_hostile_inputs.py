@@ -140,7 +140,7 @@ MESSAGES = [
     ("report missing.toml", "motorloop init"),
     ("derive --params nowhere.toml", "no such file"),
     ("derive --params banana.json", "holds a 'Banana', not a MotorParameters"),
-    ("plan --model banana.json", "give a model file from `motorloop identify`"),
+    ("plan --model banana.json", "holds a 'Banana'; --model needs a model file"),
     ("plan --model d.json", "holds a 'PIDesign'"),
     ("experiment step --plant ftp://x -o x.csv", "unknown scheme 'ftp'"),
     ("identify freq step.csv --freq-unit Hz -o adir", "is a folder"),
