@@ -352,6 +352,8 @@ async def _receive(
         return
     if not worker.submit(replace(request, stops_seen=runner.stops)):
         busy = f"{worker.LIMIT} requests are waiting; wait for their answers and send it again"
+        if request.type == "optimise":
+            busy = "an Optimise is running; wait for its answer"
         await send([("me", _error(request.type, busy))], ws)
 
 
@@ -368,12 +370,22 @@ class _Coalescer:
         self.queue: list[StudioRequest] = []
         self.wake = asyncio.Event()
         self.task = asyncio.create_task(self._work())
+        self.optimising: asyncio.Task[None] | None = None
 
     #: Requests one tab may have waiting: beyond, a request is refused (Stop never waits).
     LIMIT = 32
 
     def submit(self, request: StudioRequest) -> bool:
-        """Queue ``request``; return False when the tab already has LIMIT waiting."""
+        """Queue ``request``; return False when the tab already has LIMIT waiting.
+
+        An Optimise (seconds long) runs beside the queue, one at a time, so the tab's
+        views are answered while it runs; a second one while it runs is refused.
+        """
+        if request.type == "optimise":
+            if self.optimising is not None and not self.optimising.done():
+                return False
+            self.optimising = asyncio.create_task(self._run(request))
+            return True
         if request.type == "view":
             self.queue = [r for r in self.queue if r.type != "view"]
         if len(self.queue) >= self.LIMIT:
@@ -386,19 +398,23 @@ class _Coalescer:
 
     def cancel(self) -> None:
         self.task.cancel()
+        if self.optimising is not None:
+            self.optimising.cancel()  # its thread ends on its own; nothing is sent
 
     async def _work(self) -> None:
         while True:
             await self.wake.wait()
             self.wake.clear()
             while self.queue:
-                request = self.queue.pop(0)
-                try:  # the answer's JSON too is written in the worker, not in the event loop
-                    out: Sequence[tuple[str, dict[str, Any] | str]]
-                    out = await asyncio.to_thread(self._answer, request)
-                except Exception as err:
-                    out = [("me", _error(request.type, err))]
-                await self.send(out, self.ws)
+                await self._run(self.queue.pop(0))
+
+    async def _run(self, request: StudioRequest) -> None:
+        try:  # the answer's JSON too is written in the worker, not in the event loop
+            out: Sequence[tuple[str, dict[str, Any] | str]]
+            out = await asyncio.to_thread(self._answer, request)
+        except Exception as err:
+            out = [("me", _error(request.type, err))]
+        await self.send(out, self.ws)
 
     def _answer(self, request: StudioRequest) -> list[tuple[str, str]]:
         return [(who, _encode(message)) for who, message in self.state.handle(request)]

@@ -1,6 +1,8 @@
 """The designer's exchange with the synthesis: "Optimise", and design files the CLI reads.
 
-"Optimise" is :func:`motorloop.optimize.design_pi` as it is; an infeasible spec set
+"Optimise" is :func:`motorloop.optimize.design_pi` as it is (or, with the PID selected,
+:func:`motorloop.optimize.pid_design.design_pid` as ``motorloop design --controller pid``
+calls it); an infeasible spec set
 comes back as its conflict set and nearest relaxation instead of an error. A design
 file written here is the document of ``motorloop design -o``: an optimum is saved as the
 synthesis wrote it, a hand-tuned PI as a ``PIDesign`` (its figures from
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from motorloop.controller import PIController
 from motorloop.errors import DataError, InfeasibleSpecsError
@@ -29,8 +31,8 @@ __all__ = ["OptimiseOutcome", "optimise", "design_document", "read_design_docume
 class OptimiseOutcome:
     """What "Optimise" found: the optimum and its binding specs, or why there is none."""
 
-    controller: PIController | None
-    """The optimum (None when the specs are infeasible)."""
+    controller: PIController | PIDController | None
+    """The optimum, the kind asked for (None when the specs are infeasible)."""
     binding: tuple[str, ...]
     """Specs active at the optimum ("pm", "gm", "hf", "delay")."""
     conflicting: tuple[str, ...]
@@ -41,28 +43,53 @@ class OptimiseOutcome:
     """The synthesis' own words (status, or the conflict and relaxation)."""
     document: dict[str, Any] = field(default_factory=dict)
     """The optimum's design-file document (empty when infeasible)."""
+    over_pi: str = ""
+    """A PID's gain over the PI optimum on the same specs, in the CLI's words ('' for a PI)."""
 
     def to_message(self) -> dict[str, Any]:
         """Return the outcome as plain data for the websocket."""
         from motorloop.serialize import jsonable
 
+        c = self.controller
         return jsonable(
             {
-                "feasible": self.controller is not None,
-                "controller": None if self.controller is None else self.controller.to_dict(),
+                "feasible": c is not None,
+                "controller": None if c is None else _controller_table(c),
                 "binding": list(self.binding),
                 "conflicting": list(self.conflicting),
                 "relaxation": dict(self.relaxation),
                 "message": self.message,
+                "over_pi": self.over_pi,
             }
         )
 
 
-def optimise(plant: FirstOrderPlant, specs: Specs, *, objective: str = "ki") -> OptimiseOutcome:
+def _controller_table(controller: PIController | PIDController) -> dict[str, Any]:
+    """Return the controller as the page reads it: its kind and gains (a PI's kp, ki too)."""
+    if isinstance(controller, PIDController):
+        return controller.to_dict()
+    return {
+        "kind": "PIController",
+        **controller.to_dict(),
+        "kp": controller.kp,
+        "ki": controller.ki,
+    }
+
+
+def optimise(
+    plant: FirstOrderPlant,
+    specs: Specs,
+    *,
+    objective: str = "ki",
+    kind: Literal["pi", "pid"] = "pi",
+) -> OptimiseOutcome:
     """Run the CasADi synthesis; report the optimum, or the conflict and a relaxation.
 
     The question is ``motorloop design``'s default (:data:`~motorloop.defaults.DEFAULT_QUESTION`):
     the loop carries the implementation delay and every spec keeps the safety slack.
+    ``kind="pid"`` is ``motorloop design --controller pid``
+    (:func:`motorloop.optimize.pid_design.design_pid`), reported as that command reports it:
+    the binding specs and what the derivative bought over the PI optimum.
 
     Examples
     --------
@@ -71,11 +98,15 @@ def optimise(plant: FirstOrderPlant, specs: Specs, *, objective: str = "ki") -> 
     (('pm', 'hf'), 9.406)
     """
     from motorloop.defaults import DEFAULT_QUESTION as question
-    from motorloop.optimize.design import design_pi
 
     impl = question.implementation
+    loop_plant = impl.in_loop(plant)
     try:
-        design = design_pi(impl.in_loop(plant), specs, objective=objective, safety=question.safety)
+        if kind == "pid":
+            return _optimise_pid(loop_plant, specs, objective, question)
+        from motorloop.optimize.design import design_pi
+
+        design = design_pi(loop_plant, specs, objective=objective, safety=question.safety)
     except InfeasibleSpecsError as err:
         return OptimiseOutcome(None, (), err.conflicting, err.relaxation, str(err))
     return OptimiseOutcome(
@@ -85,6 +116,28 @@ def optimise(plant: FirstOrderPlant, specs: Specs, *, objective: str = "ki") -> 
         {},
         f"{design.status}; binding: {', '.join(design.binding) or 'none'}; {question.describe()}",
         design.to_document(implementation_delay=impl),
+    )
+
+
+def _optimise_pid(
+    loop_plant: FirstOrderPlant, specs: Specs, objective: str, question: Any
+) -> OptimiseOutcome:
+    """Return ``motorloop design --controller pid``'s design of the loop's plant."""
+    from motorloop.optimize.cli_design_pid import human
+    from motorloop.optimize.pid_design import design_pid
+
+    design = design_pid(loop_plant, specs, objective=objective, safety=question.safety)
+    summary = {**design.summary(), "question": question.describe()}
+    # The CLI's own lines on the PI: the gain over it, or why there is none.
+    words = [line.strip() for line in human(summary).splitlines()[4:] if "PI" in line]
+    return OptimiseOutcome(
+        design.controller,
+        design.binding,
+        (),
+        {},
+        f"{design.status}; binding: {', '.join(design.binding) or 'none'}; {question.describe()}",
+        design.to_document(implementation_delay=question.implementation),
+        "; ".join(words),
     )
 
 

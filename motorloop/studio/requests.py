@@ -173,6 +173,7 @@ REQUEST_FIELDS: dict[str, dict[str, Field]] = {
         "id": _ID,
         "specs": Fields(SPEC_FIELDS),
         "objective": Choice(("ki", "crossover"), "ki"),
+        "kind": Choice(("pi", "pid"), "pi"),
     },
     "load": {"id": _ID, "document": Document()},
     "to_bench": {},

@@ -70,7 +70,9 @@ class StudioState:
     """Where the model came from (step, Table 1, design file), for its file."""
     model_ci95: dict[str, Any] | None = None
     """The fit's ci95 intervals of k0 and a when the model is a step fit (its box)."""
-    optimum: tuple[FirstOrderPlant, PIController, Specs, dict[str, Any]] | None = None
+    optimum: tuple[FirstOrderPlant, PIController | PIDController, Specs, dict[str, Any]] | None = (
+        None
+    )
     """The last Optimise's plant, controller, specs and design document."""
     stopping: str = ""
     """Why the server is stopping (a signal), once it is: every run's log says so."""
@@ -129,6 +131,8 @@ class StudioState:
 
         Raises MotorloopError when the engines refuse it.
         """
+        if request.type == "optimise":  # seconds long: it takes the lock only to read and write
+            return self.optimise(request)
         handler: Callable[[Request], Outgoing] = getattr(self, f"_on_{request.type}")
         with self.lock:
             return handler(request)
@@ -176,17 +180,34 @@ class StudioState:
         message = {"type": "view", "id": request_id, **view.to_message(), "implementation": impl}
         return ("me", PageMessage(message))
 
-    def _on_optimise(self, request: Request) -> Outgoing:
+    def optimise(self, request: Request) -> Outgoing:
+        """Answer an Optimise: the synthesis of the kind selected, run without the lock.
+
+        It takes seconds (a PID's above all), so the state is read under the lock, the
+        synthesis runs without it (the tab's views are answered meanwhile), and its
+        optimum is taken under the lock again, unless the model changed in between.
+        """
         from motorloop.studio.designs import optimise
 
-        specs = specs_from(request, self.specs)
-        outcome = optimise(self.model, specs, objective=request["objective"])
-        out: Outgoing = [("me", {"type": "optimised", **outcome.to_message()})]
-        if outcome.controller is not None:
-            out.append(self._view(self.model, outcome.controller, specs, request.get("id")))
-            self.controller, self.derivative = outcome.controller, None  # a PI's synthesis
-            self.optimum = (self.model, outcome.controller, specs, outcome.document)
-        self.specs = specs
+        with self.lock:
+            model, specs = self.model, specs_from(request, self.specs)
+        kind = request["kind"]
+        outcome = optimise(model, specs, objective=request["objective"], kind=kind)
+        answer = {"type": "optimised", "kind": kind, **outcome.to_message()}
+        out: Outgoing = [("me", answer)]
+        with self.lock:
+            if model != self.model:
+                answer["feasible"] = False
+                answer["message"] = "the model changed while Optimise ran; press Optimise again"
+                return out
+            self.specs = specs
+            if outcome.controller is None:
+                return out
+            pi, derivative = _split(outcome.controller)
+            shown = _with_derivative(pi, derivative)  # on the page's knobs, as a view
+            out.append(self._view(model, shown, specs, request.get("id")))
+            self.controller, self.derivative = pi, derivative
+            self.optimum = (model, shown, specs, outcome.document)
         return out
 
     def _on_load(self, request: Request) -> Outgoing:

@@ -529,7 +529,7 @@ def test_table_1_shows_offset_and_output_amplitude_and_deletes_one_row(page, stu
 def test_the_red_infeasible_line_goes_when_the_specs_change(page, studio, monkeypatch):
     from motorloop.studio import designs
 
-    def infeasible(plant, specs, *, objective="ki"):  # the synthesis' answer to a conflict
+    def infeasible(plant, specs, *, objective="ki", kind="pi"):  # the answer to a conflict
         return designs.OptimiseOutcome(None, (), ("pm", "hf"), {}, "pm and hf conflict")
 
     monkeypatch.setattr(designs, "optimise", infeasible)
@@ -623,7 +623,7 @@ def test_a_scope_cursor_reads_its_time_from_the_trigger(page, studio):
 def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(page, studio):
     # PID selected with kd and tf: the readouts, Bode, step and spec table are the Loop
     # engine's for that PID (exact delays); the bench's design is the PID; Optimise says
-    # it designs the PI.
+    # it designs the PID.
     from motorloop.pid import PIDController
     from motorloop.studio.designview import design_view
     from motorloop.studio.state import DESIGNER_REFERENCE_RAD_S
@@ -641,7 +641,7 @@ def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(pag
         f"window.studio.stats.views > {views} && window.studio.view.id === window.studio.pending"
         " && window.studio.view.controller.kd === 0.003"
     )
-    assert page.is_visible("#pid-knobs") and "designs the PI" in page.inner_text("#optimise-note")
+    assert page.is_visible("#pid-knobs") and "designs the PID" in page.inner_text("#optimise-note")
     shown = page.evaluate("window.studio.view")
     c = shown["controller"]
     assert c["kind"] == "PIDController" and c["tf"] == 0.002
@@ -667,20 +667,68 @@ def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(pag
     assert studio.state.design == pid  # what the bench's closed loop runs
 
 
-def test_optimise_with_the_pid_selected_designs_the_pi_and_the_page_goes_back_to_it(page, studio):
+def test_optimise_with_the_pid_selected_designs_the_cli_s_pid_and_the_page_stays_live(
+    page, studio, monkeypatch, capsys
+):
+    import json
+    import threading
+
+    from motorloop.cli import main
+    from motorloop.defaults import DEFAULT_QUESTION as question
+    from motorloop.optimize.pid_design import design_pid
+    from motorloop.specs import Specs
+    from motorloop.studio import designs
+
+    release, real = threading.Event(), designs.optimise
+
+    def held(*args, **kwargs):  # the synthesis waits for the test: the page's wait is seen
+        release.wait()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(designs, "optimise", held)
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
     page.select_option("#kind", "pid")
-    page.fill("#kd-num", "0.003")
-    page.dispatch_event("#kd-num", "change")
     page.wait_for_function("window.studio.view.controller.kind === 'PIDController'")
     page.click("#optimise")
+    assert page.is_disabled("#optimise") and "optimising" in page.inner_text("#optimised")
+    views = page.evaluate("window.studio.stats.views")
+    page.evaluate(
+        """() => { const s = document.getElementById('z');
+                   s.value = '1.5'; s.dispatchEvent(new Event('input')); }"""
+    )  # a slider moved while the synthesis runs is answered: the page is live
     page.wait_for_function(
-        "window.studio.optimised !== undefined"
-        " && window.studio.view.controller.kind === 'PIController'"
+        f"window.studio.stats.views > {views} && window.studio.view.id === window.studio.pending"
     )
-    assert page.input_value("#kind") == "pi" and page.is_hidden("#pid-knobs")
-    assert studio.state.derivative is None and studio.state.design == studio.state.controller
+    assert page.evaluate("window.studio.optimised === undefined")
+    release.set()
+    page.wait_for_function(
+        "window.studio.optimised !== undefined && window.studio.view.id === null"
+        " && window.studio.view.controller.kind === 'PIDController'"
+    )
+    assert not page.is_disabled("#optimise")
+    # The synthesis `motorloop design --controller pid` runs, on the same loop.
+    model = studio.state.model
+    direct = design_pid(question.implementation.in_loop(model), Specs(), safety=question.safety)
+    capsys.readouterr()
+    flags = ["--k0", repr(model.k0), "--a", repr(model.a), "--dead-time", repr(model.delay_s)]
+    assert main(["design", "--controller", "pid", *flags, "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    view = page.evaluate("window.studio.view")
+    c = view["controller"]
+    for name in ("kp", "ki", "kd", "tf"):
+        assert_allclose(c[name], getattr(direct, name), rtol=1e-9)
+        assert_allclose(c[name], cli[name], rtol=1e-9)
+    assert page.input_value("#kind") == "pid" and page.is_visible("#pid-knobs")
+    assert_allclose(float(page.input_value("#k1-num")), direct.ki, rtol=1e-5)  # k1 = ki
+    assert_allclose(float(page.input_value("#kd-num")), direct.kd, rtol=1e-5)
+    assert_allclose(float(page.input_value("#tf-num")), direct.tf, rtol=1e-5)
+    assert all(ch["passed"] for ch in view["checks"]) and "FAIL" not in page.inner_text("#checks")
+    shown = page.inner_text("#optimised")
+    assert all(name in shown for name in direct.binding)
+    ratio = cli["over_pi"]["objective_ratio"]
+    assert f"objective x{ratio:.4g}" in shown  # the gain over the PI, as the CLI prints it
+    assert isinstance(studio.state.design, type(direct.controller))
 
 
 # -- the PID in the designer's files and history ----------------------------------------------
@@ -827,17 +875,20 @@ def test_a_design_saved_right_after_optimise_in_the_page_is_the_optimum(page, st
 
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
-    _show_pid(page)  # Optimise from the PID: it designs the PI, and the file says so
-    page.click("#optimise")
-    page.wait_for_function(
-        "window.studio.optimised !== undefined && window.studio.optimised.feasible"
-        " && window.studio.view.controller.kind === 'PIController'"
-    )
-    optimised = page.evaluate("window.studio.optimised")
-    document = json.loads(_save(page, tmp_path).read_text())
-    assert document["kind"] == "PIDesign" and document["objective"] != "manual"
-    assert document["binding"] == optimised["binding"] and document["binding"]
-    assert document["k1"] == optimised["controller"]["k1"]
+    for kind, design_kind in (("pid", "PIDDesign"), ("pi", "PIDesign")):
+        page.select_option("#kind", kind)
+        page.click("#optimise")
+        page.wait_for_function(
+            f"window.studio.optimised && window.studio.optimised.kind === '{kind}'"
+            " && window.studio.optimised.feasible && window.studio.view.id === null"
+        )
+        optimised = page.evaluate("window.studio.optimised")
+        document = json.loads(_save(page, tmp_path).read_text())
+        assert document["kind"] == design_kind and document["objective"] != "manual"
+        assert document["binding"] == optimised["binding"] and document["binding"]
+        gains = ("kp", "ki", "kd", "tf") if kind == "pid" else ("k1", "z")
+        assert [document[g] for g in gains] == [optimised["controller"][g] for g in gains]
+        page.evaluate("window.studio.optimised = undefined")
 
 
 # -- the specs' regions on the Bode plots (issue 25: what sisotool gives) ---------------------

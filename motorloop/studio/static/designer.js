@@ -237,15 +237,18 @@ function requestView() {
   sendView();
 }
 function sendView() {
-  inFlight = { id: requestId, at: performance.now(), queued: false };
+  inFlight = { id: requestId, at: performance.now(), queued: false, then: inFlight && inFlight.then };
   api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(), specs: specs() });
 }
 function answered(id) {  // the request in flight is answered (or refused): send the latest
   if (!inFlight || inFlight.id !== id) return;
-  const again = inFlight.queued;
+  const again = inFlight.queued, next = inFlight.then;
   inFlight = null;
+  if (next) next();
   if (again) sendView();
 }
+// After the view in flight, if any: an older view answered after the optimum would replace it.
+function afterView(send) { if (inFlight) inFlight.then = send; else send(); }
 
 const CIRCLE = [...Array(101).keys()].map((k) => (2 * Math.PI * k) / 100);
 const UNIT_CIRCLE = { x: CIRCLE.map(Math.cos), y: CIRCLE.map(Math.sin), color: "#d0d5dd", width: 1 };
@@ -317,13 +320,22 @@ const api = connect("designer", {
   optimised(message) {
     window.studio.optimised = message;
     window.studio.settled = message.feasible;  // its view, which follows, enters the history
+    $("optimise").disabled = false;
+    const c = message.controller;
+    const gains = !c ? "" : c.kind === "PIDController"
+      ? `PID kp = ${fmt(c.kp)}, ki = ${fmt(c.ki)}, kd = ${fmt(c.kd)}, tf = ${fmt(c.tf)}`
+      : `PI k1 = ${fmt(c.k1)}, z = ${fmt(c.z)}`;
     $("optimised").replaceChildren(...(message.feasible
-      ? [`optimum: k1 = ${fmt(message.controller.k1)}, z = ${fmt(message.controller.z)}; binding: `,
-        span(message.binding.join(", ") || "none", "big-inline")]
-      : [span("infeasible", "fail"), `: conflict ${message.conflicting.join(" + ")}. ${message.message}`]));
+      ? [`optimum: ${gains}; binding: `, span(message.binding.join(", ") || "none", "big-inline"),
+        ...(message.over_pi ? [document.createElement("br"), message.over_pi] : [])]
+      : [span(message.conflicting.length ? "infeasible" : "not applied", "fail"),
+        message.conflicting.length ? `: conflict ${message.conflicting.join(" + ")}. ${message.message}` : `: ${message.message}`]));
   },
   model() { requestView(); },
-  error(message) { if (message.request === "view" && inFlight) answered(inFlight.id); },
+  error(message) {
+    if (message.request === "view" && inFlight) answered(inFlight.id);
+    if (message.request === "optimise") { $("optimise").disabled = false; $("optimised").textContent = ""; }
+  },
 });
 window.studio.api = api;
 
@@ -348,7 +360,14 @@ $("pin").addEventListener("click", () => {
 document.querySelectorAll("[id^=spec-]").forEach((el) => el.addEventListener("change", () => {
   $("optimised").textContent = ""; requestView();
 }));
-$("optimise").addEventListener("click", () => { $("optimised").textContent = "optimising…"; api.send({ type: "optimise", specs: specs(), objective: $("objective").value }); });
+// Optimise runs on the server beside the views (a PID's takes seconds): the page stays
+// live, and the button waits for the answer.
+$("optimise").addEventListener("click", () => {
+  $("optimise").disabled = true;
+  $("optimised").textContent = "optimising…";
+  const request = { type: "optimise", specs: specs(), objective: $("objective").value, kind: controllerFields().kind };
+  afterView(() => api.send(request));
+});
 $("to-bench").addEventListener("click", () => { window.studio.goBench = true; api.send({ type: "to_bench" }); });
 $("load-btn").addEventListener("click", () => $("load").click());
 $("load").addEventListener("change", async () => {
