@@ -4,13 +4,13 @@ One call, :func:`design_view`, turns (plant, controller, specs) into every figur
 designer: the Bode diagram of K G with the requisite-iv barrier, the margins from the
 exact-delay margin engine (:func:`motorloop.verify.margins`), the Nyquist curve, the
 closed-loop step of y and u (:func:`motorloop.verify.simulate`), the root locus in k1
-(:func:`motorloop.verify.root_locus`) and the pass/fail table of the specs
+with the loop's delay (:func:`motorloop.studio.locus.loop_locus`) and the pass/fail
+table of the specs
 (:func:`motorloop.verify.verify_design` on the nominal plant, lab or robust semantics).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -21,13 +21,12 @@ from motorloop.controller import PIController
 from motorloop.model import FirstOrderPlant
 from motorloop.pid import PIDController
 from motorloop.specs import Semantics, Specs
+from motorloop.studio.locus import LoopLocus
 
 __all__ = ["DesignView", "PageMessage", "design_view", "loop_in_view", "page_values", "series"]
 
 #: Bode and Nyquist frequencies per decade span; enough for a smooth curve on screen.
 _POINTS = 400
-#: k1 values on the root locus, log-spaced over three decades around the design's.
-_LOCUS_POINTS = 30
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,8 +51,8 @@ class DesignView:
     """Where requisite iv's barrier starts, hf_factor a."""
     step: Any
     """:class:`motorloop.verify.SimulationResult` of a reference step."""
-    locus: Any
-    """:class:`motorloop.verify.RootLocus` in k1, z held (None for a PID: not drawn)."""
+    locus: LoopLocus
+    """The root locus in k1 (a PID's k1 = ki, its ratios held), the loop's delay exact."""
     poles: np.ndarray
     """Closed-loop poles of the design (delay-free rational part)."""
     checks: tuple[Any, ...]
@@ -121,19 +120,19 @@ class DesignView:
             t=series(step.time_s), y=series(step.output), u=series(step.control_v),
             r=series(step.reference),
         )  # fmt: skip
-        small["locus"] = (
-            None
-            if locus is None
-            else {
-                "k1": series(locus.values),
-                "re": series(np.real(locus.poles).T),
-                "im": series(np.imag(locus.poles).T),
-                "open_loop_poles": series(np.real(locus.open_loop_poles)),
-                "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
-                "poles_re": series(np.real(self.poles)),
-                "poles_im": series(np.imag(self.poles)),
-            }
-        )
+        small["locus"] = {
+            "k1": series(locus.values),
+            "re": series(np.real(locus.poles).T),  # a row per root: the page draws dots
+            "im": series(np.imag(locus.poles).T),
+            "open_loop_poles": series(np.real(locus.open_loop_poles)),
+            "open_loop_poles_im": series(np.imag(locus.open_loop_poles)),
+            "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
+            "open_loop_zeros_im": series(np.imag(locus.open_loop_zeros)),
+            "poles_re": series(np.real(locus.design_poles)),
+            "poles_im": series(np.imag(locus.design_poles)),
+            "delay_s": locus.delay_s,
+            "reach_rad_s": locus.reach_rad_s,
+        }
         return small
 
     def _response(self) -> np.ndarray:
@@ -196,19 +195,6 @@ def series(values: Any) -> list[Any]:
     return out.tolist()
 
 
-@functools.lru_cache(maxsize=64)
-def _locus(plant: FirstOrderPlant, z: float, decade: float) -> Any:
-    """Return the root locus in k1 over [decade/100, 10 decade], z held.
-
-    It depends on k1 only through its decade, so dragging k1 reuses it (the design's own
-    poles are computed apart, exactly).
-    """
-    from motorloop.verify.studies import root_locus
-
-    k1s = decade * np.geomspace(1e-2, 10.0, _LOCUS_POINTS)
-    return root_locus(plant, PIController(decade, z), k1s)
-
-
 def continuous_phase_deg(loop: Any, w_rad_s: np.ndarray) -> np.ndarray:
     """Return arg L(jw) in degrees, continuous in w even for a long delay.
 
@@ -258,8 +244,8 @@ def design_view(
     plant : FirstOrderPlant
         The model G(s) = k0 a/(s + a) e^(-s delay_s).
     controller : PIController or PIDController
-        The design. A PID's figures come from the Loop engine (exact delays), its root
-        locus is not drawn.
+        The design. A PID's figures come from the Loop engine (exact delays); the root
+        locus of either is :func:`motorloop.studio.locus.loop_locus`'s (exact delays).
     specs : Specs
         The specs; their semantics say where the margins are measured.
     reference_rad_s : float
@@ -278,6 +264,7 @@ def design_view(
     (True, 90.0)
     """
     from motorloop.loop import Loop
+    from motorloop.studio.locus import loop_locus
     from motorloop.verify.loop_box import verify_loop
     from motorloop.verify.loop_engine import rational_loop, simulate_loop
     from motorloop.verify.margin_engine import margins
@@ -286,7 +273,7 @@ def design_view(
     from motorloop.verify.stability import closed_loop_poles
     from motorloop.verify.verification import verify_design
 
-    # A PI takes the first-order fast paths; a PID the Loop engine (exact delays, no locus).
+    # A PI takes the first-order fast paths; a PID the Loop engine (exact delays).
     pi = controller if isinstance(controller, PIController) else None
     design = Loop(plant, controller)
     if pi is not None:
@@ -310,11 +297,11 @@ def design_view(
     if pi is not None:
         step = simulate(plant, pi, options, reference=reference)
         checks = verify_design(plant, pi, specs, examples=0, grid_points=2).checks
-        locus = _locus(plant, pi.z, 10.0 ** round(math.log10(pi.k1)))
     else:
         step = simulate_loop(design, options, reference=reference)
         checks = verify_loop(design, specs, grid_points=2).checks
-        locus = None
+    # The locus of the loop as it runs (its dead time and implementation delay), in k1.
+    locus = loop_locus(rational_loop(design), controller.ki)  # k1 = ki, the PI's or the PID's
     return DesignView(
         plant=plant,
         controller=controller,

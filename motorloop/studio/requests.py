@@ -68,7 +68,7 @@ WINDOW_S = Bound(-1e9, 1e9, unit="s")
 #: narrower span than the command line's (:attr:`PIController.BOUNDS`, 1e-12 to 1e12).
 DESIGN_K1 = Bound(1e-4, 1e4, unit="V/rad")
 DESIGN_Z = Bound(1e-3, 1e5, unit="rad/s")
-#: A PID's z = ki/kp: no root locus is drawn for it, and a synthesis' PID may have kp
+#: A PID's z = ki/kp: no zero at -z is drawn for it (its zeros are N's), and a PID may have kp
 #: near 0 (``motorloop design --controller pid`` often puts kp on its lower bound).
 DESIGN_PID_Z = Bound(1e-3, 1e12, unit="rad/s")
 #: A PID's derivative gain and its filter's time constant in the designer (0: the PI).

@@ -665,6 +665,12 @@ def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(pag
     assert_allclose(step, engine.step.output, rtol=1e-9, atol=1e-12)
     assert [ch["passed"] for ch in shown["checks"]] == [ch.passed for ch in engine.checks]
     assert studio.state.design == pid  # what the bench's closed loop runs
+    # The PID's root locus (k1 = ki, its ratios held, the delay exact) is drawn, as the PI's.
+    design_poles = engine.locus.design_poles
+    assert_allclose(shown["locus"]["poles_re"], design_poles.real, rtol=1e-9, atol=1e-9)
+    assert_allclose(shown["locus"]["poles_im"], design_poles.imag, rtol=1e-9, atol=1e-9)
+    assert "k1 = ki" in page.text_content("#locus-title") and page.is_visible("#locus")
+    assert int(page.get_attribute("#locus", "data-drawn")) >= 2
 
 
 def test_optimise_with_the_pid_selected_designs_the_cli_s_pid_and_the_page_stays_live(

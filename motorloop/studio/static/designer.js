@@ -266,8 +266,10 @@ function showView(message) {
   setText($("stable"), m.stable ? "yes" : "NO");
   showCompare(message);
   const s = message.step, lc = message.locus;
-  if ($("locus").hidden !== !lc) $("locus").hidden = !lc;
-  setText($("locus-title"), lc ? "Root locus in k1 (× open-loop poles, ○ zero, ● design)" : "Root locus: drawn for the PI only");
+  const delayText = lc.delay_s > 0 ? `, the loop's ${fmt(1e3 * lc.delay_s, 3)} ms delay exact` : "";
+  setText($("locus-title"), message.controller.kind === "PIDController"
+    ? `Root locus in k1 = ki, kp : ki : kd and tf held (× open-loop poles, ○ zeros, ● design${delayText})`
+    : `Root locus in k1, z held (× open-loop poles, ○ zero, ● design${delayText})`);
   fillRows($("checks").tBodies[0], message.checks.map((c) => [c.name, signed(c.required), signed(c.value),
     [c.passed ? "pass" : "FAIL", c.passed ? "pass" : "fail"]]));
   showMetrics($("metrics"), s.metrics);
@@ -288,11 +290,10 @@ function showView(message) {
     { x: message.nyquist.re, y: message.nyquist.im.map((v) => (v === null ? null : -v)), color: "#84adff", width: 1 },
     { x: [-1], y: [0], color: "#b42318", points: "x" },
   ], { limits: [-2.5, 1.5, -2.2, 2.2], equal: true, xlabel: "Re L" });
-  if (lc) xyPlot($("locus"), [
-    { x: lc.re[0], y: lc.im[0], color: "#84adff", points: "dot", radius: 1.5 },
-    { x: lc.re[1], y: lc.im[1], color: "#84adff", points: "dot", radius: 1.5 },
-    { x: lc.open_loop_poles, y: lc.open_loop_poles.map(() => 0), color: "#1d2433", points: "x" },
-    { x: lc.open_loop_zeros, y: lc.open_loop_zeros.map(() => 0), color: "#1d2433", points: "dot", radius: 5, hollow: true },
+  xyPlot($("locus"), [
+    ...lc.re.map((re, i) => ({ x: re, y: lc.im[i], color: "#84adff", points: "dot", radius: 1.5 })),
+    { x: lc.open_loop_poles, y: lc.open_loop_poles_im, color: "#1d2433", points: "x" },
+    { x: lc.open_loop_zeros, y: lc.open_loop_zeros_im, color: "#1d2433", points: "dot", radius: 5, hollow: true },
     { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 4 },
   ], { xlabel: "Re s" });
   window.studio.stats.views += 1;
