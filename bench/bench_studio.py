@@ -143,7 +143,7 @@ def _browser_figures(url: str, proc: subprocess.Popen) -> list[Figure]:
         bench.wait_for_function("window.studio.lastU === 2")
         designer = context.new_page()
         designer.goto(url.replace("/bench?", "/designer?"))
-        designer.wait_for_function("window.studio && window.studio.stats.views >= 1")
+        _set_up_design(designer)
         sliders = {
             knob: [designer.evaluate(_MOVE_JS, [knob, float(v)]) for v in values]
             for knob, values in (("z", np.linspace(1.0, 2.0, MOVES)),
@@ -185,6 +185,22 @@ def _browser_figures(url: str, proc: subprocess.Popen) -> list[Figure]:
         figures.append(_dropped(url, window))
         browser.close()
     return figures
+
+
+def _set_up_design(designer: object) -> None:
+    """Enter the lab motor's model and the design k1 = 3, z = 40: the studio starts with none."""
+    from motorloop.studio.serve import default_model
+
+    model = default_model()
+    designer.wait_for_function("window.studio && window.studio.missing !== undefined")
+    designer.fill("#model-k0", repr(model.k0))
+    designer.fill("#model-a", repr(model.a))
+    designer.click("#use-model")
+    designer.wait_for_function("window.studio.model !== null && window.studio.model !== undefined")
+    for field, value in (("#k1-num", "3"), ("#z-num", "40")):
+        designer.fill(field, value)
+        designer.dispatch_event(field, "change")
+    designer.wait_for_function("window.studio.stats.views >= 1")
 
 
 def _pid_sliders(designer: object, pi_p95: float) -> Figure:

@@ -191,7 +191,10 @@ def build_app(state: StudioState, access: Access, *, log_dir: Path) -> Starlette
         if refused is not None:
             return refused
         # A design file keeps the files' convention (inf as "inf"), as `motorloop design -o`.
-        document = await asyncio.to_thread(state.design_document)
+        try:
+            document = await asyncio.to_thread(state.design_document)
+        except MotorloopError as err:  # no model or no design yet: say which
+            return Response(f"409 Conflict: {_line(err)}\n", 409)
         text = json.dumps(document, indent=2, allow_nan=False)
         return Response(
             text + "\n",
@@ -203,7 +206,10 @@ def build_app(state: StudioState, access: Access, *, log_dir: Path) -> Starlette
         refused = denied(request)
         if refused is not None:
             return refused
-        document = await asyncio.to_thread(state.model_document)
+        try:
+            document = await asyncio.to_thread(state.model_document)
+        except MotorloopError as err:  # no model yet: say how to get one
+            return Response(f"409 Conflict: {_line(err)}\n", 409)
         return Response(
             json.dumps(document, indent=2, allow_nan=False) + "\n",
             media_type="application/json",

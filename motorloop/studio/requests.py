@@ -24,6 +24,7 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.errors import ParameterError
+from motorloop.model import FirstOrderPlant
 from motorloop.pid import PIDController
 from motorloop.plant.experiments import ExperimentKind
 from motorloop.specs import Semantics, Specs
@@ -176,6 +177,12 @@ REQUEST_FIELDS: dict[str, dict[str, Field]] = {
         "kind": Choice(("pi", "pid"), "pi"),
     },
     "load": {"id": _ID, "document": Document()},
+    # A model the student enters (k0 a/(s + a) e^(-s delay_s)): the ranges of model files.
+    "set_model": {
+        "k0": Number(FirstOrderPlant.BOUNDS["k0"]),
+        "a": Number(FirstOrderPlant.BOUNDS["a"]),
+        "delay_s": Number(FirstOrderPlant.BOUNDS["delay_s"], 0.0),
+    },
     "to_bench": {},
 }
 
@@ -254,6 +261,8 @@ def check_request(raw: object, *, voltage_limit_v: float) -> Request:
             _number("z", DESIGN_Z, fields["z"])  # the PI's root locus is drawn for these
         except ParameterError as err:
             raise RequestError(str(err), kind) from None
+    if kind == "set_model" and not {"k0", "a"} <= set(fields):
+        raise RequestError("set_model needs k0 and a (the model k0 a/(s + a))", kind)
     if kind == "experiment" and fields["kind"] == "step":
         if fields["step_time_s"] >= fields["duration_s"]:
             raise RequestError(

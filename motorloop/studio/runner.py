@@ -91,15 +91,21 @@ class Completed:
 class _ModelTrack:
     """The current model fed with the same input: y_sim (its dead time as a FIFO)."""
 
-    def __init__(self, model: FirstOrderPlant, period_s: float) -> None:
-        from motorloop.verify.compare import first_order_plant
+    def __init__(self, model: FirstOrderPlant | None, period_s: float) -> None:
+        from motorloop.verify.compare import SampledPlant, first_order_plant
 
-        self.model, self.step = model, first_order_plant(model, period_s)
-        self.fifo: deque[float] = deque([0.0] * round(model.delay_s / period_s))
+        self.model = model
+        self.step: SampledPlant | None = None
+        if model is not None:
+            self.step = first_order_plant(model, period_s)
+        delay_s = 0.0 if model is None else model.delay_s
+        self.fifo: deque[float] = deque([0.0] * round(delay_s / period_s))
         self.y = 0.0
 
     def advance(self, voltage_v: float) -> float:
-        """Return y_sim at this sample, then apply ``voltage_v`` for one period."""
+        """Return y_sim at this sample, then apply ``voltage_v`` for one period (nan: no model)."""
+        if self.step is None:
+            return math.nan
         y = self.y
         self.fifo.append(voltage_v)
         self.y = self.step(self.fifo.popleft())
@@ -212,6 +218,8 @@ class _ClosedLoop(_Source):
             self.sim.start(r, y_sim, 0.0)
             self.started = True
         u = self.real_delay(self.real.update(r, m.speed_rad_s))
+        if track.step is None:  # no model: no simulated loop beside the real one
+            return u, r, math.nan, math.nan
         u_sim = self.sim_delay(self.sim.update(r, y_sim))
         return u, r, track.advance(u_sim), u_sim
 
@@ -225,7 +233,7 @@ class BenchRunner:
     def __init__(
         self,
         plant: PlantAdapter,
-        model: FirstOrderPlant,
+        model: FirstOrderPlant | None,
         *,
         log_dir: str | Path,
         rate_hz: float | None = None,

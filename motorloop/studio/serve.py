@@ -20,16 +20,18 @@ from motorloop.errors import ParameterError
 from motorloop.model import FirstOrderPlant
 from motorloop.studio.security import Access, new_access
 
-__all__ = ["Studio", "DEFAULT_CONTROLLER", "default_model"]
+__all__ = ["Studio", "default_model"]
 
-#: The designer's starting point: the zero on the plant pole, a modest gain.
-DEFAULT_CONTROLLER = PIController(k1=3.0, z=40.0)
 #: uvicorn's websocket keep-alive: a ping every second, a peer silent for 4 s more is gone.
 WS_PING_INTERVAL_S, WS_PING_TIMEOUT_S = 1.0, 4.0
 
 
 def default_model() -> FirstOrderPlant:
-    """Return the first-order model of the embedded lab motor (y_sim before identifying)."""
+    """Return the first-order model of the embedded lab motor.
+
+    The studio starts without a model (a student identifies one); tests and the bench
+    give this one explicitly (``Studio(model=default_model())``).
+    """
     from motorloop.defaults import LAB_MOTOR
 
     return LAB_MOTOR.first_order()
@@ -50,6 +52,7 @@ class Studio:
         port: int = 8765,
         log_dir: str | Path = "out/studio",
         model: FirstOrderPlant | None = None,
+        design: PIController | None = None,
         ws_ping_timeout_s: float = WS_PING_TIMEOUT_S,
     ) -> None:
         from motorloop.plant.adapter import open_plant
@@ -63,14 +66,15 @@ class Studio:
         self.port = int(self.sock.getsockname()[1])
         self.access: Access = new_access(host)
         self.log_dir = Path(log_dir)
-        model = model or default_model()
         plant = open_plant(plant_url)
         try:
             runner = BenchRunner(plant, model, log_dir=self.log_dir)
         except BaseException:
             plant.close()
             raise
-        self.state = StudioState(runner, model, DEFAULT_CONTROLLER)
+        # No model and no design unless given: the answer is not pre-loaded (issue 25);
+        # the lab guide suggests no starting gains, so the designer asks for them.
+        self.state = StudioState(runner, model, design)
         self.app = build_app(self.state, self.access, log_dir=self.log_dir)
         self._server: Any = None
         self._thread: threading.Thread | None = None

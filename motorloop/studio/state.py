@@ -26,6 +26,14 @@ from motorloop.studio.scope import REPLAY_SAMPLES
 
 __all__ = ["StudioState", "Outgoing", "BENCH_REQUESTS"]
 
+#: What the designer says while the studio has no model (it starts with none: issue 25).
+NO_MODEL = (
+    "no model yet: run a step on the bench and press Identify (or capture Table 1 and "
+    "identify from it), or enter k0 and a in the designer"
+)
+#: What it says while there is no design (it starts with none: the student sets one).
+NO_DESIGN = "no design yet: set k1 and z (the sliders or the numbers), or press Optimise"
+
 #: (audience, message): audience is "me", "bench" or "all".
 Outgoing = list[tuple[str, dict[str, Any]]]
 
@@ -52,10 +60,10 @@ class StudioState:
 
     runner: BenchRunner
     """The bench thread."""
-    model: FirstOrderPlant
-    """The current model: y_sim follows it and the designer designs for it."""
-    controller: PIController
-    """The design the designer shows and the bench runs."""
+    model: FirstOrderPlant | None
+    """The current model: y_sim follows it and the designer designs for it (None: none yet)."""
+    controller: PIController | None
+    """The design the designer shows and the bench runs (None: none yet)."""
     derivative: tuple[float, float] | None = None
     """The PID's (kd, tf) when the designer's PID is selected (None: the PI)."""
     specs: Specs = field(default_factory=Specs)
@@ -66,7 +74,7 @@ class StudioState:
     """The last captured step."""
     gate: DelayGate = field(default_factory=DelayGate)
     """Model runs with a delay, for the delay switch."""
-    model_source: str = "the studio's default"
+    model_source: str = "none yet"
     """Where the model came from (step, Table 1, design file), for its file."""
     model_ci95: dict[str, Any] | None = None
     """The fit's ci95 intervals of k0 and a when the model is a step fit (its box)."""
@@ -111,13 +119,14 @@ class StudioState:
         return {"type": "table", "rows": [r.to_message() for r in rows], "bode": table_bode(rows)}
 
     def _model_message(self) -> dict[str, Any]:
-        return {"model": self.model.to_dict()}
+        return {"model": None if self.model is None else self.model.to_dict()}
 
     def _design_message(self) -> dict[str, Any]:
         kd, tf = self.derivative or (0.0, 0.0)
+        gains = {"k1": None, "z": None} if self.controller is None else self.controller.to_dict()
         return {
             "design": {
-                **self.controller.to_dict(),
+                **gains,
                 "kind": "pi" if self.derivative is None else "pid",
                 "kd": kd,
                 "tf": tf,
@@ -138,21 +147,37 @@ class StudioState:
             return handler(request)
 
     # -- the designer ------------------------------------------------------------------
+    def need_model(self) -> FirstOrderPlant:
+        """Return the model, or raise saying how to get one (the studio starts without)."""
+        if self.model is None:
+            raise ParameterError(NO_MODEL)
+        return self.model
+
+    def need_design(self) -> PIController | PIDController:
+        """Return the design the bench runs, or raise saying how to set one."""
+        if self.controller is None:
+            raise ParameterError(NO_DESIGN)
+        return _with_derivative(self.controller, self.derivative)
+
     def _on_view(self, request: Request) -> Outgoing:
-        k1 = request.get("k1", self.controller.k1)
-        z = request.get("z", self.controller.z)
+        model = self.need_model()
+        current = self.controller
+        k1 = request.get("k1", None if current is None else current.k1)
+        z = request.get("z", None if current is None else current.z)
+        if k1 is None or z is None:
+            raise ParameterError(NO_DESIGN)
         controller, specs = PIController(k1=k1, z=z), specs_from(request, self.specs)
         derivative = (request["kd"], request["tf"]) if request.get("kind") == "pid" else None
         shown = _with_derivative(controller, derivative)
-        view = self._view(self.model, shown, specs, request.get("id"))
+        view = self._view(model, shown, specs, request.get("id"))
         # only once it could be shown
         self.controller, self.derivative, self.specs = controller, derivative, specs
         return [view]
 
     @property
-    def design(self) -> PIController | PIDController:
-        """The design the bench runs: the PI, or the PID when it is selected."""
-        return _with_derivative(self.controller, self.derivative)
+    def design(self) -> PIController | PIDController | None:
+        """The design the bench runs: the PI, or the PID when it is selected (None: none yet)."""
+        return None if self.controller is None else self.need_design()
 
     def _view(
         self,
@@ -190,7 +215,7 @@ class StudioState:
         from motorloop.studio.designs import optimise
 
         with self.lock:
-            model, specs = self.model, specs_from(request, self.specs)
+            model, specs = self.need_model(), specs_from(request, self.specs)
         kind = request["kind"]
         outcome = optimise(model, specs, objective=request["objective"], kind=kind)
         answer = {"type": "optimised", "kind": kind, **outcome.to_message()}
@@ -221,7 +246,8 @@ class StudioState:
         specs = specs or self.specs
         pi, derivative = _split(controller)
         shown = _with_derivative(pi, derivative)  # on the page's knobs, as a view shows it
-        view = self._view(plant or self.model, shown, specs, request.get("id"))
+        model = plant or self.need_model()
+        view = self._view(model, shown, specs, request.get("id"))
         self.controller, self.derivative, self.specs = pi, derivative, specs  # shown
         out: Outgoing = []
         if plant is not None and plant != self.model:
@@ -229,7 +255,12 @@ class StudioState:
         return [*out, view]
 
     def _on_to_bench(self, request: Request) -> Outgoing:
+        self.need_design()
         return [("all", {"type": "design", **self._design_message()})]
+
+    def _on_set_model(self, request: Request) -> Outgoing:
+        model = FirstOrderPlant(request["k0"], request["a"], request["delay_s"])
+        return self._set_model(model, "entered in the designer")
 
     def design_document(self) -> dict[str, Any]:
         """Return the current design as a design file (``motorloop design -o`` format).
@@ -246,10 +277,10 @@ class StudioState:
 
         impl = DEFAULT_QUESTION.implementation
         with self.lock:
-            shown = (self.model, self.design, self.specs)
-            if self.optimum is not None and self.optimum[:3] == shown:
+            model, design = self.need_model(), self.need_design()
+            if self.optimum is not None and self.optimum[:3] == (model, design, self.specs):
                 return dict(jsonable(self.optimum[3]))
-            return design_document(self.model, self.design, self.specs, implementation=impl)
+            return design_document(model, design, self.specs, implementation=impl)
 
     def model_document(self) -> dict[str, Any]:
         """Return the current model as a model file (what ``motorloop verify --model`` reads)."""
@@ -258,7 +289,7 @@ class StudioState:
         with self.lock:
             document: dict[str, Any] = {
                 "kind": "IdentifiedModel",
-                "plant": self.model.to_dict(),
+                "plant": self.need_model().to_dict(),
                 "source": f"motorloop studio: {self.model_source}",
             }
             if self.model_ci95 is not None:
@@ -276,6 +307,11 @@ class StudioState:
             **{k: request[k] for k in ("amplitude_v", "offset_v", "step_time_s")},
         }
         if kind == "sweep":
+            if self.model is None:  # the guide's 3.4: the band is [a/10, 5a], a from 3.3
+                raise ParameterError(
+                    "a sweep is planned around the model's pole a: run a step and press "
+                    "Identify first (guide 3.3), or run single sines"
+                )
             freqs, cycles, planner = plan_sweep(self.model.a, request["points"])
             plan = ExperimentPlan(
                 **common, frequencies_rad_s=freqs, segment_cycles=cycles, planner=planner
@@ -292,10 +328,11 @@ class StudioState:
     def _on_loop(self, request: Request) -> Outgoing:
         from motorloop.studio.runner import LoopRequest
 
-        delay = request["delay_s"]
-        self.gate.check(self.model, self.design, delay)
+        delay, design = request["delay_s"], self.need_design()
+        if self.model is not None or delay > 0.0:  # a delay is let in after a model run only
+            self.gate.check(self.need_model(), design, delay)
         loop = LoopRequest(
-            self.design, request["reference_rad_s"], delay, duration_s=request["duration_s"]
+            design, request["reference_rad_s"], delay, duration_s=request["duration_s"]
         )
         self.runner.run_loop(loop, stops_seen=request.stops_seen)
         return [("bench", {"type": "started", "kind": "loop", "duration_s": loop.duration_s})]
@@ -304,8 +341,8 @@ class StudioState:
         from motorloop.studio.capture import run_on_model
 
         run = run_on_model(
-            self.model,
-            self.design,
+            self.need_model(),
+            self.need_design(),
             request["delay_s"],
             reference_rad_s=request["reference_rad_s"],
             voltage_limit_v=self.runner.plant.info.voltage_limit_v,

@@ -17,20 +17,37 @@ pytest.importorskip("starlette", reason="the studio needs starlette (pip install
 pytest.importorskip("uvicorn", reason="the studio needs uvicorn (pip install -e .)")
 from websockets.sync.client import connect  # noqa: E402
 
-from motorloop.studio.serve import Studio  # noqa: E402
+from motorloop.controller import PIController  # noqa: E402
+from motorloop.studio.serve import Studio, default_model  # noqa: E402
 
 TIMEOUT_S = 60.0
 
 
-@pytest.fixture
-def studio(tmp_path) -> Iterator[Studio]:
+#: The design the tests set up (the studio starts with none): the zero on the plant pole.
+TEST_DESIGN = PIController(k1=3.0, z=40.0)
+
+
+def _serve(tmp_path: Any, **setup: Any) -> Iterator[Studio]:
     # A loaded test machine can hold Chromium's pong past the product's 4 s: the tests'
     # tabs are dropped by a close, never by a late pong.
-    server = Studio(port=0, log_dir=tmp_path / "logs", ws_ping_timeout_s=120.0).start_in_thread()
+    server = Studio(port=0, log_dir=tmp_path / "logs", ws_ping_timeout_s=120.0, **setup)
+    server.start_in_thread()
     try:
         yield server
     finally:
         server.stop()
+
+
+@pytest.fixture
+def studio(tmp_path) -> Iterator[Studio]:
+    """A studio set up with a model (the lab motor's) and a design (:data:`TEST_DESIGN`)."""
+    yield from _serve(tmp_path, model=default_model(), design=TEST_DESIGN)
+
+
+@pytest.fixture
+def fresh_studio(tmp_path) -> Iterator[Studio]:
+    """A studio as a student finds it: no model, no design."""
+    yield from _serve(tmp_path)
 
 
 class Client:

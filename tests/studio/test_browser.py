@@ -977,3 +977,42 @@ def test_a_fast_slider_keeps_one_view_request_in_flight_and_ends_on_the_last_pos
     )
     assert page.evaluate("window.studio.countSent()") == 2  # then only the latest
     assert_allclose(page.evaluate("window.studio.view.controller.z"), 10**2.0, rtol=1e-5)
+
+
+# -- the answer is not pre-loaded (issue 25, item 8) ------------------------------------------
+
+
+def test_a_fresh_studio_says_what_is_missing_and_shows_no_design_until_one_is_set(
+    page, fresh_studio
+):
+    from motorloop.controller import PIController
+    from motorloop.model import FirstOrderPlant
+
+    _open(page, fresh_studio, "bench")
+    assert "no model yet" in page.inner_text("#model")
+    assert "no design yet" in page.inner_text("#design")
+    _open(page, fresh_studio, "designer")
+    page.wait_for_function("window.studio.missing !== undefined")
+    said = page.inner_text("#missing")
+    assert "No model yet" in said and "No design yet" in said and "Identify" in said
+    # Nothing is shown as if it passed: no readouts, no spec table, no view asked for.
+    assert page.inner_text("#pm") == "–" and page.locator("#checks tbody tr").count() == 0
+    assert page.evaluate("window.studio.stats.views") == 0
+    assert page.input_value("#k1-num") == "" and page.input_value("#z-num") == ""
+    # The student enters a model: only the design is missing then.
+    page.fill("#model-k0", "18.5")
+    page.fill("#model-a", "41")
+    page.click("#use-model")
+    page.wait_for_function("window.studio.model && window.studio.model.a === 41")
+    page.wait_for_function("!window.studio.missing.includes('No model')")
+    assert "No design yet: set k1 and z" in page.inner_text("#missing")
+    assert fresh_studio.state.model == FirstOrderPlant(18.5, 41.0)
+    page.fill("#k1-num", "3")
+    page.dispatch_event("#k1-num", "change")
+    page.wait_for_function("window.studio.missing.includes('set z')")
+    assert page.evaluate("window.studio.stats.views") == 0
+    page.fill("#z-num", "40")
+    page.dispatch_event("#z-num", "change")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.missing === ''")
+    assert page.is_hidden("#missing") and page.locator("#checks tbody tr").count() >= 4
+    assert fresh_studio.state.design == PIController(3.0, 40.0)

@@ -253,3 +253,41 @@ def test_a_stopped_run_s_log_ends_with_its_zero_volt_sample(client_of, studio):
     assert cols["voltage_v"][-1] == 0.0 and 2.0 in cols["voltage_v"]
     # The 0 V row is the sample after the last one at 2 V: no sample skipped.
     assert np.all(np.diff(cols["sample"]) == 1)
+
+
+# -- the answer is not pre-loaded (issue 25, item 8) ------------------------------------------
+
+
+def test_a_fresh_studio_has_no_model_and_no_design_and_says_what_is_missing(fresh_studio, tmp_path):
+    from motorloop.studio.state import NO_DESIGN, NO_MODEL
+
+    designer, bench = Client(fresh_studio, "designer"), Client(fresh_studio)
+    assert designer.hello["model"] is None and designer.hello["design"]["k1"] is None
+    for request, says in (
+        ({"type": "view", "k1": 3.0, "z": 40.0}, NO_MODEL),
+        ({"type": "optimise"}, NO_MODEL),
+        ({"type": "to_bench"}, NO_DESIGN),
+    ):
+        designer.send(**request)
+        error = designer.wait_for(lambda m: m["type"] == "error")
+        assert error["request"] == request["type"] and error["text"] == says
+    bench.send(type="loop", delay_s=0.0)
+    assert bench.wait_for(lambda m: m["type"] == "error")["text"] == NO_DESIGN
+    bench.send(type="experiment", kind="sweep")
+    assert "Identify first" in bench.wait_for(lambda m: m["type"] == "error")["text"]
+    base = f"http://127.0.0.1:{fresh_studio.port}"
+    for path, says in (("/model.json", NO_MODEL), ("/design.json", NO_MODEL)):
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(f"{base}{path}?token={fresh_studio.access.token}")
+        assert refused.value.code == 409 and says in refused.value.read().decode()
+    # A model entered in the designer: the model's, then a design's view once k1, z come.
+    designer.send(type="set_model", k0=18.5, a=41.0, delay_s=0.002)
+    model = designer.wait_for(lambda m: m["type"] == "model")["model"]
+    assert (model["k0"], model["a"], model["delay_s"]) == (18.5, 41.0, 0.002)
+    assert bench.wait_for(lambda m: m["type"] == "model")["source"] == "entered in the designer"
+    designer.send(type="view", id=1)
+    assert designer.wait_for(lambda m: m["type"] == "error")["text"] == NO_DESIGN
+    designer.send(type="view", id=2, k1=3.0, z=40.0)
+    view = designer.wait_for(lambda m: m["type"] == "view")
+    assert view["id"] == 2 and view["plant"]["k0"] == 18.5
+    assert fresh_studio.state.design == PIController(3.0, 40.0)

@@ -118,13 +118,18 @@ function draw() {
 }
 requestAnimationFrame(draw);
 
+// The studio starts with no model and no design (the student finds both): say so.
 function showModel(model) {
-  $("model").textContent = `G(s) = k0 a/(s + a): k0 = ${fmt(model.k0)} (rad/s)/V, a = ${fmt(model.a)} rad/s`;
+  $("model").textContent = model
+    ? `G(s) = k0 a/(s + a): k0 = ${fmt(model.k0)} (rad/s)/V, a = ${fmt(model.a)} rad/s`
+    : "no model yet: run a step and press Identify (y_sim follows the model once there is one)";
 }
 
 function showDesign(d) {
   design = d;
-  $("design").textContent = `design: k1 = ${fmt(d.k1)} V/rad, z = ${fmt(d.z)} rad/s`;
+  $("design").textContent = d.k1 === null
+    ? "no design yet: set k1 and z in the designer, then Run on the bench"
+    : `design: k1 = ${fmt(d.k1)} V/rad, z = ${fmt(d.z)} rad/s`;
 }
 
 function showTable(rows) {

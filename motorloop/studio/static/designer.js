@@ -230,7 +230,41 @@ function controllerFields() {
 // One view request in flight at a time: while the engine computes one, the latest input
 // waits and goes when the answer comes (a fast drag never queues stale positions).
 let inFlight = null;
+// What the page lacks to show a design: the model, or k1 and z ("" when nothing).
+// The studio starts with neither (the answer is not pre-loaded); the page says so
+// instead of showing figures.
+function missing() {
+  const k1 = Number($("k1-num").value), z = Number($("z-num").value);
+  const parts = [];
+  if (!window.studio.model) parts.push("No model yet: run a step on the bench and press Identify, or enter k0 and a below (Use this model).");
+  if (!(k1 > 0 && z > 0)) parts.push(`No design yet: set ${k1 > 0 ? "z" : z > 0 ? "k1" : "k1 and z"} (the sliders or the numbers), or press Optimise.`);
+  return parts.join(" ");
+}
+function showMissing(text) {
+  window.studio.missing = text;
+  if ($("missing").hidden !== !text) $("missing").hidden = !text;
+  setText($("missing"), text);
+  if (!text) return;
+  status(text, false);
+  view = null;
+  window.studio.view = null;
+  for (const id of ["pm", "gm", "wc", "dm", "stable"]) setText($(id), "–");
+  fillRows($("checks").tBodies[0], []);
+  showMetrics($("metrics"), null);
+  for (const plot of [magPlot, phasePlot, stepPlot]) plot.setData(plot.data.map(() => []));
+  for (const id of ["nyquist", "locus"]) xyPlot($(id), [], { limits: [-1, 1, -1, 1] });
+}
+function showModelEntry(model) {
+  window.studio.model = model;
+  if (!model) return;
+  setField($("model-k0"), fmt(model.k0, 6)); setField($("model-a"), fmt(model.a, 6));
+  setField($("model-delay"), fmt(model.delay_s, 6));
+}
+
 function requestView() {
+  const lacking = missing();
+  showMissing(lacking);
+  if (lacking) return;
   requestId += 1;
   window.studio.pending = requestId;
   if (inFlight && performance.now() - inFlight.at < 2000) { inFlight.queued = true; return; }
@@ -256,6 +290,7 @@ const UNIT_CIRCLE = { x: CIRCLE.map(Math.cos), y: CIRCLE.map(Math.sin), color: "
 // The view's text first, then its plots: the canvases are drawn once the page's text
 // has changed, so the browser lays the page out once per view.
 function showView(message) {
+  showMissing("");
   view = message;
   window.studio.view = message;
   const m = message.margins;
@@ -302,7 +337,8 @@ function showView(message) {
 const api = connect("designer", {
   hello(message) {
     $("plant").textContent = `${message.plant.url} · ±${message.plant.voltage_limit_v} V`;
-    setController(message.design.k1, message.design.z);
+    showModelEntry(message.model);
+    if (message.design.k1 !== null) setController(message.design.k1, message.design.z);
     setKind(message.design.kind, message.design.kd, message.design.tf);
     setSpecs(message.design.specs);
     requestView();
@@ -332,7 +368,7 @@ const api = connect("designer", {
       : [span(message.conflicting.length ? "infeasible" : "not applied", "fail"),
         message.conflicting.length ? `: conflict ${message.conflicting.join(" + ")}. ${message.message}` : `: ${message.message}`]));
   },
-  model() { requestView(); },
+  model(message) { showModelEntry(message.model); requestView(); },
   error(message) {
     if (message.request === "view" && inFlight) answered(inFlight.id);
     if (message.request === "optimise") { $("optimise").disabled = false; $("optimised").textContent = ""; }
@@ -371,6 +407,8 @@ $("optimise").addEventListener("click", () => {
 });
 $("to-bench").addEventListener("click", () => { window.studio.goBench = true; api.send({ type: "to_bench" }); });
 $("load-btn").addEventListener("click", () => $("load").click());
+$("use-model").addEventListener("click", () => api.send({ type: "set_model",
+  k0: Number($("model-k0").value), a: Number($("model-a").value), delay_s: Number($("model-delay").value) }));
 $("load").addEventListener("change", async () => {
   const file = $("load").files[0];
   if (!file) return;
