@@ -265,23 +265,89 @@ def test_pause_cursors_and_export_of_what_is_on_screen(page, studio, tmp_path, c
     assert_allclose([fit["k0"], fit["a"]], [capture["k0"], capture["a"]], rtol=0.05)
 
 
-def test_dragging_on_the_bode_plot_moves_gain_and_zero(page, studio):
+def _drag(page, box, start, end):
+    """Press at ``start``, move to ``end`` in steps with the button held, release (CSS px)."""
+    page.mouse.move(box["x"] + start[0], box["y"] + start[1])
+    page.mouse.down()
+    page.mouse.move(box["x"] + end[0], box["y"] + end[1], steps=6)
+    page.mouse.up()
+    page.wait_for_function("window.studio.view.id === window.studio.pending")
+    return page.evaluate("window.studio.view.controller")
+
+
+def test_dragging_the_zero_marker_along_the_frequency_axis_sets_z(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    k1 = page.evaluate("window.studio.view.controller.k1")
+    zero = page.evaluate("window.studio.handles.zero()")
+    box = page.locator("#bode-mag .u-over").bounding_box()
+    end = (zero["x"] + 0.15 * box["width"], zero["y"] + 25)  # right, and a little down
+    # The frequency under the pointer where the drag ends, on the axis the drag held still.
+    w_end = page.evaluate(f"window.studio.plots.magPlot.posToVal({end[0]}, 'x')")
+    got = _drag(page, box, (zero["x"], zero["y"]), end)
+    drag = page.evaluate("window.studio.drag")
+    assert drag["mode"] == "zero"
+    assert_allclose(got["z"], drag["to"][0], rtol=1e-5)  # z is the pointer's w (6 digits)
+    assert_allclose(got["z"], w_end, rtol=3e-3)  # ... where the mouse went, to a pixel
+    assert got["k1"] == k1  # the gain stays
+    assert_allclose(float(page.input_value("#z-num")), got["z"], rtol=1e-5)
+    # The marker sits on the new curve at the new zero.
+    moved = page.evaluate("window.studio.handles.zero()")
+    assert_allclose(moved["x"], end[0], atol=1.0)
+
+
+def test_dragging_the_magnitude_curve_up_sets_k1_and_holds_z(page, studio):
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
     k1, z = page.evaluate("[window.studio.view.controller.k1, window.studio.view.controller.z]")
     box = page.locator("#bode-mag .u-over").bounding_box()
-    page.mouse.move(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
-    page.mouse.down()
-    page.mouse.move(box["x"] + 0.7 * box["width"], box["y"] + 0.3 * box["height"], steps=5)
-    page.mouse.up()
-    page.wait_for_function("window.studio.view.id === window.studio.pending")
+    start, end = (
+        (0.8 * box["width"], 0.5 * box["height"]),
+        (0.7 * box["width"], 0.3 * box["height"]),
+    )
+    got = _drag(page, box, start, end)
     drag = page.evaluate("window.studio.drag")
-    (w0, db0), (w1, db1) = drag["from"], drag["to"]
-    assert db1 > db0 and w1 > w0  # up and to the right
-    got = page.evaluate("window.studio.view.controller")
-    # Up by d dB multiplies k1 by 10^(d/20); right by a ratio multiplies z by it.
+    (_, db0), (_, db1) = drag["from"], drag["to"]
+    assert drag["mode"] == "gain" and db1 > db0
+    # Up by d dB multiplies k1 by 10^(d/20); left and right move nothing.
     assert_allclose(got["k1"], k1 * 10 ** ((db1 - db0) / 20), rtol=1e-5)
-    assert_allclose(got["z"], z * w1 / w0, rtol=1e-5)
+    assert_allclose(float(page.input_value("#k1-num")), got["k1"], rtol=1e-5)
+    assert got["z"] == z
+
+
+def test_dragging_a_closed_loop_pole_along_the_root_locus_sets_k1(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    view = page.evaluate("window.studio.view")
+    k1, z, lc = view["controller"]["k1"], view["controller"]["z"], view["locus"]
+    pole = page.evaluate("window.studio.handles.poles()")[0]
+    # Every locus point on screen (CSS px), with its gain index.
+    points = page.evaluate(
+        """(lc) => { const m = document.getElementById('locus')._view, out = [];
+           lc.re.forEach((row, j) => row.forEach((x, i) => {
+             if (x !== null) out.push([m.sx(x), m.sy(lc.im[j][i]), i]); }));
+           return out; }""",
+        lc,
+    )
+
+    # The target: a point at a gain of the same decade (the drawn locus stays the same),
+    # the one farthest from the points of other gains (no other branch passes there).
+    def room(p):
+        return min(math.hypot(p[0] - q[0], p[1] - q[1]) for q in points if q[2] != p[2])
+
+    candidates = [p for p in points if 1.2 <= lc["k1"][p[2]] <= 0.8 * k1]
+    *target, i = max(candidates, key=room)
+    assert room((*target, i)) > 3  # a pixel or two of the pointer cannot reach another gain
+    box = page.locator("#locus").bounding_box()
+    got = _drag(page, box, pole, target)
+    assert page.evaluate("window.studio.drag.mode") == "locus"
+    # k1 is the gain of the locus point under the pointer: that point's, to a pixel
+    # (the gains 1.27 apart are a segment of tens of pixels).
+    assert_allclose(got["k1"], page.evaluate("window.studio.drag.k1"), rtol=1e-5)
+    assert_allclose(got["k1"], lc["k1"][i], rtol=0.03)
+    assert abs(got["k1"] - lc["k1"][i]) < 0.5 * abs(lc["k1"][i + 1] - lc["k1"][i])
+    assert_allclose(float(page.input_value("#k1-num")), got["k1"], rtol=1e-5)
+    assert got["z"] == z
 
 
 def test_a_read_only_tab_can_press_stop_and_the_plant_goes_to_zero_volt(browser, page, studio):

@@ -176,6 +176,7 @@ function xyPlot(canvas, series, opts = {}) {
   const m = 34;
   const sx = (x) => m + ((x - x0) / (x1 - x0)) * (w - 2 * m);
   const sy = (y) => h - m - ((y - y0) / (y1 - y0)) * (h - 2 * m);
+  canvas._view = { limits: [x0, x1, y0, y1], sx, sy };  // where a value is drawn (a handle's hit test)
   g.strokeStyle = "#d0d5dd"; g.lineWidth = 1;
   g.beginPath(); g.moveTo(sx(x0), sy(0)); g.lineTo(sx(x1), sy(0));
   g.moveTo(sx(0), sy(y0)); g.lineTo(sx(0), sy(y1)); g.stroke();

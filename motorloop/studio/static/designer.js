@@ -24,6 +24,13 @@ function markers(u, key) {
     if (key === "mag") g.fillText(label, x + 6, u.bbox.top + dy * dpr);
   }
   specLabels(u, key);
+  const zm = key === "mag" ? zeroMarker() : null;
+  if (zm) {  // the PI's zero: a handle on the curve at w = z
+    const x = u.valToPos(zm.w, "x", true), y = u.valToPos(zm.db, "y", true);
+    g.setLineDash([]); g.strokeStyle = g.fillStyle = "#1d2433"; g.lineWidth = 2 * dpr;
+    g.beginPath(); g.arc(x, y, 6 * dpr, 0, 2 * Math.PI); g.stroke();
+    g.fillText("z", x + 8 * dpr, y - 8 * dpr);
+  }
   const pm = pmMarker();
   if (key === "phase" && pm) {
     const x = u.valToPos(pm.w, "x", true), y0 = u.valToPos(pm.from, "y", true), y1 = u.valToPos(pm.to, "y", true);
@@ -130,21 +137,86 @@ const stepPlot = chart($("step"), {
 }, [[0, 1], [0, 0], [0, 0], [0, 0]]);
 window.studio.plots = { magPlot, phasePlot, stepPlot };
 
-// Drag on the magnitude plot: up and down scales the gain k1 (a shift of the curve by the
-// dB dragged), left and right moves the zero z by the frequency ratio dragged. The new
-// k1 and z go to the engine like a slider's; the plots come back from it.
+// sisotool's handles. On the magnitude plot, the PI's zero (the ring on the curve at
+// w = z): dragged along the frequency axis, z follows the pointer; anywhere else, the
+// curve: dragged up or down, k1 scales it by the dB dragged (z held). On the root locus,
+// a closed-loop pole of the design (a red dot): dragged along the locus, k1 is the gain
+// of the locus point nearest the pointer. The new knobs go to the engine as a slider's;
+// the plots come back from it. While a drag is on, the axes hold still.
+const HIT_PX = 10;
+const DESIGN_K1 = [1e-4, 1e4], DESIGN_Z = [1e-3, 1e5];  // requests.py's ranges
+const clamp = (v, [lo, hi]) => Math.min(hi, Math.max(lo, v));
+function zeroMarker() {  // the PI's zero on the curve: w = z and |KG(jz)| in dB (log-interpolated)
+  if (!view || view.controller.kind === "PIDController") return null;
+  const b = view.bode, z = view.controller.z, i = b.w.findIndex((w) => w >= z);
+  if (i <= 0 || b.mag_db[i] === null || b.mag_db[i - 1] === null) return null;
+  const t = Math.log(z / b.w[i - 1]) / Math.log(b.w[i] / b.w[i - 1]);
+  return { w: z, db: b.mag_db[i - 1] + t * (b.mag_db[i] - b.mag_db[i - 1]) };
+}
+window.studio.handles = {
+  zero() {  // CSS px in the plot's overlay
+    const zm = zeroMarker();
+    return zm && { x: magPlot.valToPos(zm.w, "x"), y: magPlot.valToPos(zm.db, "y") };
+  },
+  poles() {  // CSS px in the locus canvas
+    const map = $("locus")._view;
+    return view && map ? view.locus.poles_re.map((re, i) => [map.sx(re), map.sy(view.locus.poles_im[i])]) : [];
+  },
+};
 let grab = null;
 magPlot.over.addEventListener("mousedown", (e) => {
+  if (!view) return;
+  const zm = window.studio.handles.zero();
+  const onZero = zm && Math.hypot(e.offsetX - zm.x, e.offsetY - zm.y) <= HIT_PX;
   frozenY = [magPlot.scales.y.min, magPlot.scales.y.max];
-  grab = { w: magPlot.posToVal(e.offsetX, "x"), db: magPlot.posToVal(e.offsetY, "y"),
-    k1: Number($("k1-num").value), z: Number($("z-num").value) };
+  grab = { mode: onZero ? "zero" : "gain", w: magPlot.posToVal(e.offsetX, "x"),
+    db: magPlot.posToVal(e.offsetY, "y"), k1: Number($("k1-num").value), z: Number($("z-num").value) };
 });
-window.addEventListener("mouseup", () => { if (grab) remember(); grab = null; frozenY = null; });
+window.addEventListener("mouseup", () => {
+  if (grab || locusGrab) remember();
+  grab = null; frozenY = null;
+  if (locusGrab) { locusGrab = null; if (view) showView(view); }  // the locus' own limits again
+});
 magPlot.over.addEventListener("mousemove", (e) => {
   if (!grab || !(e.buttons & 1)) return;
   const w = magPlot.posToVal(e.offsetX, "x"), db = magPlot.posToVal(e.offsetY, "y");
-  window.studio.drag = { from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
-  setController(grab.k1 * 10 ** ((db - grab.db) / 20), grab.z * (w / grab.w));
+  window.studio.drag = { mode: grab.mode, from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
+  if (grab.mode === "zero") setController(grab.k1, clamp(w, DESIGN_Z));
+  else setController(clamp(grab.k1 * 10 ** ((db - grab.db) / 20), DESIGN_K1), grab.z);
+  requestView();
+});
+
+// The locus point nearest (px, py), CSS px: the gain there, log-interpolated along the
+// segment between two successive gains of a root.
+function locusGain(px, py) {
+  const lc = view.locus, map = $("locus")._view;
+  let best = { d: Infinity, k1: null };
+  for (let j = 0; j < lc.re.length; j++) {
+    for (let i = 0; i < lc.k1.length; i++) {
+      if (lc.re[j][i] === null) continue;
+      const ax = map.sx(lc.re[j][i]), ay = map.sy(lc.im[j][i]);
+      const nx = i + 1 < lc.k1.length && lc.re[j][i + 1] !== null;
+      const bx = nx ? map.sx(lc.re[j][i + 1]) : ax, by = nx ? map.sy(lc.im[j][i + 1]) : ay;
+      const len2 = (bx - ax) ** 2 + (by - ay) ** 2;
+      const t = len2 > 0 ? Math.min(1, Math.max(0, ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / len2)) : 0;
+      const d = Math.hypot(px - ax - t * (bx - ax), py - ay - t * (by - ay));
+      if (d < best.d) best = { d, k1: nx ? lc.k1[i] * (lc.k1[i + 1] / lc.k1[i]) ** t : lc.k1[i] };
+    }
+  }
+  return best.k1;
+}
+let locusGrab = null;
+$("locus").addEventListener("mousedown", (e) => {
+  if (!view) return;
+  const onPole = window.studio.handles.poles().some(([x, y]) => Math.hypot(e.offsetX - x, e.offsetY - y) <= HIT_PX);
+  if (onPole) locusGrab = { limits: $("locus")._view.limits, z: Number($("z-num").value) };
+});
+$("locus").addEventListener("mousemove", (e) => {
+  if (!locusGrab || !(e.buttons & 1)) return;
+  const k1 = locusGain(e.offsetX, e.offsetY);
+  if (k1 === null) return;
+  window.studio.drag = { mode: "locus", k1 };
+  setController(clamp(k1, DESIGN_K1), locusGrab.z);
   requestView();
 });
 
@@ -329,8 +401,8 @@ function showView(message) {
     ...lc.re.map((re, i) => ({ x: re, y: lc.im[i], color: "#84adff", points: "dot", radius: 1.5 })),
     { x: lc.open_loop_poles, y: lc.open_loop_poles_im, color: "#1d2433", points: "x" },
     { x: lc.open_loop_zeros, y: lc.open_loop_zeros_im, color: "#1d2433", points: "dot", radius: 5, hollow: true },
-    { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 4 },
-  ], { xlabel: "Re s" });
+    { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 5 },
+  ], { xlabel: "Re s", limits: locusGrab ? locusGrab.limits : undefined });
   window.studio.stats.views += 1;
 }
 
