@@ -1082,3 +1082,61 @@ def test_a_fresh_studio_says_what_is_missing_and_shows_no_design_until_one_is_se
     page.wait_for_function("window.studio.stats.views >= 1 && window.studio.missing === ''")
     assert page.is_hidden("#missing") and page.locator("#checks tbody tr").count() >= 4
     assert fresh_studio.state.design == PIController(3.0, 40.0)
+
+
+# -- data tips and zoom (issue 25: what sisotool gives) --------------------------------------
+
+
+def test_hovering_the_bode_plot_reads_w_gain_and_phase_there(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    box = page.locator("#bode-phase .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.6 * box["width"], box["y"] + 0.5 * box["height"])
+    page.wait_for_function("window.studio.tip !== null && window.studio.tip !== undefined")
+    tip, bode = page.evaluate("[window.studio.tip, window.studio.view.bode]")
+    i = bode["w"].index(tip["w"])  # the grid point under the pointer: the engine's numbers
+    assert (tip["mag_db"], tip["phase_deg"]) == (bode["mag_db"][i], bode["phase_deg"][i])
+    w_pointer = page.evaluate(f"window.studio.plots.phasePlot.posToVal({0.6 * box['width']}, 'x')")
+    assert_allclose(tip["w"], w_pointer, rtol=0.05)  # the nearest of 400 points per 5 decades
+    text = page.inner_text("#datatip")
+    assert f"{tip['w']:.4g}" in text and "dB" in text and "°" in text
+    # The magnitude plot's cursor follows (the two are linked).
+    assert page.evaluate("window.studio.plots.magPlot.cursor.idx") == i
+
+
+def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
+    full = page.evaluate(scale.format("magPlot"))
+    box = page.locator("#bode-mag .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+    page.mouse.wheel(0, -120)  # in
+    page.wait_for_function(f"window.studio.plots.magPlot.scales.x.max < {full[1]}")
+    zoomed = page.evaluate(scale.format("magPlot"))
+    ratio = math.log10(zoomed[1] / zoomed[0]) / math.log10(full[1] / full[0])
+    assert_allclose(ratio, 0.8, rtol=1e-6)  # a fifth of the decades, around the pointer
+    assert_allclose(page.evaluate(scale.format("phasePlot")), zoomed, rtol=1e-9)
+    # A new view (a slider moved) keeps the zoom.
+    views = page.evaluate("window.studio.stats.views")
+    page.evaluate(
+        """() => { const s = document.getElementById('z');
+                   s.value = '1.7'; s.dispatchEvent(new Event('input')); }"""
+    )
+    page.wait_for_function(f"window.studio.stats.views > {views}")
+    assert_allclose(page.evaluate(scale.format("magPlot")), zoomed, rtol=1e-9)
+    page.mouse.dblclick(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+    page.wait_for_function("window.studio.plots.magPlot._zoom === null")
+    for plot in ("magPlot", "phasePlot"):  # the whole curve, in whole decades, again
+        assert_allclose(page.evaluate(scale.format(plot)), full, rtol=1e-12)
+    # The root locus zooms around the pointer too, and resets.
+    locus = page.locator("#locus").bounding_box()
+    before = page.evaluate("document.getElementById('locus')._view.limits")
+    page.mouse.move(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
+    page.mouse.wheel(0, -120)
+    page.wait_for_function("document.getElementById('locus')._zoom")
+    after = page.evaluate("document.getElementById('locus')._view.limits")
+    assert_allclose(after[1] - after[0], 0.8 * (before[1] - before[0]), rtol=1e-9)
+    page.mouse.dblclick(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
+    page.wait_for_function("!document.getElementById('locus')._zoom")
+    assert_allclose(page.evaluate("document.getElementById('locus')._view.limits"), before)

@@ -158,8 +158,9 @@ function xyPlot(canvas, series, opts = {}) {
   const g = canvas.getContext("2d");
   g.setTransform(dpr, 0, 0, dpr, 0, 0);
   g.clearRect(0, 0, w, h);
-  let [x0, x1, y0, y1] = opts.limits || [Infinity, -Infinity, Infinity, -Infinity];
-  if (!opts.limits) {
+  const limits = canvas._zoom || opts.limits;  // a wheel zoom holds until a double click
+  let [x0, x1, y0, y1] = limits || [Infinity, -Infinity, Infinity, -Infinity];
+  if (!limits) {
     for (const s of series) for (let i = 0; i < s.x.length; i++) {
       if (s.x[i] === null || s.y[i] === null) continue;
       x0 = Math.min(x0, s.x[i]); x1 = Math.max(x1, s.x[i]);
@@ -168,7 +169,7 @@ function xyPlot(canvas, series, opts = {}) {
     const padX = 0.08 * (x1 - x0 || 1), padY = 0.08 * (y1 - y0 || 1);
     x0 -= padX; x1 += padX; y0 -= padY; y1 += padY;
   }
-  if (opts.equal) { // same units per pixel on both axes: a circle stays a circle
+  if (opts.equal && !canvas._zoom) { // same units per pixel on both axes: a circle stays a circle
     const per = Math.max((x1 - x0) / w, (y1 - y0) / h);
     const cx = (x0 + x1) / 2, cy = (y0 + y1) / 2;
     x0 = cx - (per * w) / 2; x1 = cx + (per * w) / 2; y0 = cy - (per * h) / 2; y1 = cy + (per * h) / 2;
@@ -176,7 +177,20 @@ function xyPlot(canvas, series, opts = {}) {
   const m = 34;
   const sx = (x) => m + ((x - x0) / (x1 - x0)) * (w - 2 * m);
   const sy = (y) => h - m - ((y - y0) / (y1 - y0)) * (h - 2 * m);
-  canvas._view = { limits: [x0, x1, y0, y1], sx, sy };  // where a value is drawn (a handle's hit test)
+  // Where a value is drawn and what a pixel is (a handle's hit test, the wheel's zoom).
+  canvas._view = { limits: [x0, x1, y0, y1], sx, sy,
+    x: (px) => x0 + ((px - m) / (w - 2 * m)) * (x1 - x0), y: (py) => y0 + ((h - m - py) / (h - 2 * m)) * (y1 - y0) };
+  if (!canvas._zoomable) {  // the wheel zooms around the pointer; a double click resets
+    canvas._zoomable = true;
+    canvas.addEventListener("wheel", (e) => {
+      e.preventDefault();
+      const v = canvas._view, f = e.deltaY < 0 ? 0.8 : 1.25, cx = v.x(e.offsetX), cy = v.y(e.offsetY);
+      const [a, b, c, d] = v.limits;
+      canvas._zoom = [cx - (cx - a) * f, cx + (b - cx) * f, cy - (cy - c) * f, cy + (d - cy) * f];
+      xyPlot(canvas, ...canvas._xy);
+    }, { passive: false });
+    canvas.addEventListener("dblclick", () => { canvas._zoom = null; xyPlot(canvas, ...canvas._xy); });
+  }
   g.strokeStyle = "#d0d5dd"; g.lineWidth = 1;
   g.beginPath(); g.moveTo(sx(x0), sy(0)); g.lineTo(sx(x1), sy(0));
   g.moveTo(sx(0), sy(y0)); g.lineTo(sx(0), sy(y1)); g.stroke();
@@ -244,7 +258,29 @@ function rightLabels(opts) {
 // A uPlot chart in a card, sized to it.
 function chart(el, opts, data) {
   opts = rightLabels(opts);
-  const plot = new uPlot({ width: el.clientWidth || 600, height: opts.height || 240, ...opts }, data, el);
+  // A double click resets the zoom here (zoomable), not uPlot's own autoscale.
+  const cursor = { ...(opts.cursor || {}), bind: { dblclick: () => null } };
+  const plot = new uPlot({ width: el.clientWidth || 600, height: opts.height || 240, ...opts, cursor }, data, el);
   new ResizeObserver(() => plot.setSize({ width: el.clientWidth, height: opts.height || 240 })).observe(el);
   return plot;
 }
+
+// The wheel zooms the x axis of ``plots`` (linked: the Bode pair) around the pointer, in
+// log10 for a log axis; a double click goes back to the whole curve. The zoom is kept
+// across new data (keepZoom after setData).
+function zoomable(plots) {
+  for (const u of plots) {
+    u.over.addEventListener("wheel", (e) => {
+      e.preventDefault();
+      const log = u.scales.x.distr === 3, f = e.deltaY < 0 ? 0.8 : 1.25;
+      const to = (v) => (log ? Math.log10(v) : v), from = (v) => (log ? 10 ** v : v);
+      const at = to(u.posToVal(e.offsetX, "x")), lo = to(u.scales.x.min), hi = to(u.scales.x.max);
+      const range = [from(at - (at - lo) * f), from(at + (hi - at) * f)];
+      for (const p of plots) { p._zoom = range; keepZoom(p); }
+    }, { passive: false });
+    u.over.addEventListener("dblclick", () => {
+      for (const p of plots) { p._zoom = null; p.setData(p.data); }
+    });
+  }
+}
+function keepZoom(u) { if (u._zoom) u.setScale("x", { min: u._zoom[0], max: u._zoom[1] }); }

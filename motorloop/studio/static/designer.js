@@ -107,9 +107,20 @@ function phaseRange(u, lo, hi) {
   return [45 * Math.floor((a - 10) / 45), 45 * Math.ceil((z + 10) / 45)];
 }
 
-const logX = { x: { time: false, distr: 3, log: 10 } };
+// The x axes: whole decades, or the wheel's zoom while there is one (zoomable).
+const logX = { x: { time: false, distr: 3, log: 10,
+  range: (u, lo, hi) => u._zoom || uPlot.rangeLog(lo, hi, 10, true) } };
+// The data tip: hovering either Bode plot reads ω, |L| and arg L at the pointer's
+// frequency (the two cursors move together).
+function dataTip(u) {
+  const i = u.cursor.idx, b = view && view.bode;
+  const tip = b && i !== null && i !== undefined ? { w: b.w[i], mag_db: b.mag_db[i], phase_deg: b.phase_deg[i] } : null;
+  window.studio.tip = tip;
+  setText($("datatip"), tip ? `ω = ${fmt(tip.w, 4)} rad/s · |L| = ${signed(tip.mag_db, 4)} dB · arg L = ${signed(tip.phase_deg, 4)}°` : "");
+}
+const bodeCursor = { sync: { key: "bode" } };
 const magPlot = chart($("bode-mag"), {
-  height: 230, cursor: { drag: { x: false, y: false } },
+  height: 230, cursor: { ...bodeCursor, drag: { x: false, y: false } },
   // While a drag is on, the dB axis holds still, so the pointer means the same dB throughout.
   scales: { ...logX, y: { range: (u, lo, hi) => frozenY || uPlot.rangeNum(lo, hi, 0.1, true) } },
   series: [{ label: "ω (rad/s)" }, { label: "|KG| dB", stroke: "#1f5eff", width: 2 },
@@ -117,25 +128,27 @@ const magPlot = chart($("bode-mag"), {
     { label: "0 dB", stroke: "#98a2b3", dash: [4, 4] },
     { label: "pinned |KG| dB", stroke: "#7a5af8", width: 1.5, dash: [8, 4] },
     { label: "GM bound", stroke: "#b42318", width: 1, dash: [2, 3], fill: "rgba(180,35,24,0.06)", fillTo: 0 }],
-  hooks: { draw: [(u) => markers(u, "mag")] },
+  hooks: { draw: [(u) => markers(u, "mag")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [null, null], [0, 0], [null, null], [null, null]]);
 const phasePlot = chart($("bode-phase"), {
-  height: 190, scales: { ...logX, y: { range: phaseRange } },
+  height: 190, scales: { ...logX, y: { range: phaseRange } }, cursor: { ...bodeCursor, drag: { x: false, y: false } },
   axes: [{}, { values: (u, splits) => splits.map((v) => `${signed(v, 4)}°`), size: 56 }],
   series: [{ label: "ω (rad/s)" }, { label: "arg KG (deg)", stroke: "#1f5eff", width: 2 },
     { label: "−180°", stroke: "#98a2b3", dash: [4, 4] },
     { label: "PM bound", stroke: "#067647", width: 1, dash: [2, 3], fill: "rgba(6,118,71,0.08)",
       fillTo: () => { const pm = pmMarker(); return pm ? pm.line : -180; } }],
-  hooks: { draw: [(u) => markers(u, "phase")] },
+  hooks: { draw: [(u) => markers(u, "phase")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [-180, -180], [null, null]]);
 const stepPlot = chart($("step"), {
   height: 220,
-  scales: { x: { time: false }, v: { auto: true } },
+  scales: { x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] }, v: { auto: true } },
   axes: [{}, { label: "rad/s" }, { scale: "v", side: 1, label: "u (V)", grid: { show: false } }],
   series: [{ label: "t (s)" }, { label: "y", stroke: "#1f5eff", width: 2 },
     { label: "r", stroke: "#98a2b3", dash: [4, 4] }, { label: "u", stroke: "#f79009", scale: "v" }],
 }, [[0, 1], [0, 0], [0, 0], [0, 0]]);
 window.studio.plots = { magPlot, phasePlot, stepPlot };
+zoomable([magPlot, phasePlot]);
+zoomable([stepPlot]);
 
 // sisotool's handles. On the magnitude plot, the PI's zero (the ring on the curve at
 // w = z): dragged along the frequency axis, z follows the pointer; anywhere else, the
@@ -391,6 +404,7 @@ function showView(message) {
     b.w.map(() => gmBound)]);
   phasePlot.setData([b.w, b.phase_deg, b.w.map(() => -180), b.w.map(() => pmAt)]);
   stepPlot.setData([s.t, s.y, s.r, s.u]);
+  for (const plot of [magPlot, phasePlot, stepPlot]) keepZoom(plot);
   xyPlot($("nyquist"), [
     UNIT_CIRCLE,
     { x: message.nyquist.re, y: message.nyquist.im, color: "#1f5eff", width: 2 },
