@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 
 import numpy as np
 import pytest
@@ -795,6 +796,10 @@ def test_optimise_with_the_pid_selected_designs_the_cli_s_pid_and_the_page_stays
     assert_allclose(float(page.input_value("#k1-num")), direct.ki, rtol=1e-5)  # k1 = ki
     assert_allclose(float(page.input_value("#kd-num")), direct.kd, rtol=1e-5)
     assert_allclose(float(page.input_value("#tf-num")), direct.tf, rtol=1e-5)
+    gains = page.inner_text("#pid-gains")  # kp and ki beside the knobs, 4 digits
+    for name in ("kp", "ki"):
+        shown_gain = float(re.search(rf"{name} = ([0-9.e+-]+)", gains).group(1))
+        assert_allclose(shown_gain, getattr(direct, name), rtol=1e-3)
     assert all(ch["passed"] for ch in view["checks"]) and "FAIL" not in page.inner_text("#checks")
     shown = page.inner_text("#optimised")
     assert all(name in shown for name in direct.binding)
@@ -1100,6 +1105,8 @@ def test_hovering_the_bode_plot_reads_w_gain_and_phase_there(page, studio):
     assert_allclose(tip["w"], w_pointer, rtol=0.05)  # the nearest of 400 points per 5 decades
     text = page.inner_text("#datatip")
     assert f"{tip['w']:.4g}" in text and "dB" in text and "°" in text
+    near = page.locator("#datatip").bounding_box()  # beside the pointer, not over the page
+    assert abs(near["y"] - (box["y"] + 0.5 * box["height"])) < 40
     # The magnitude plot's cursor follows (the two are linked).
     assert page.evaluate("window.studio.plots.magPlot.cursor.idx") == i
 

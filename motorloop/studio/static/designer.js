@@ -111,12 +111,21 @@ function phaseRange(u, lo, hi) {
 const logX = { x: { time: false, distr: 3, log: 10,
   range: (u, lo, hi) => u._zoom || uPlot.rangeLog(lo, hi, 10, true) } };
 // The data tip: hovering either Bode plot reads ω, |L| and arg L at the pointer's
-// frequency (the two cursors move together).
+// frequency (the two cursors move together), in a box beside the pointer of the plot
+// hovered (fixed: it never moves the page).
 function dataTip(u) {
-  const i = u.cursor.idx, b = view && view.bode;
-  const tip = b && i !== null && i !== undefined ? { w: b.w[i], mag_db: b.mag_db[i], phase_deg: b.phase_deg[i] } : null;
-  window.studio.tip = tip;
-  setText($("datatip"), tip ? `ω = ${fmt(tip.w, 4)} rad/s · |L| = ${signed(tip.mag_db, 4)} dB · arg L = ${signed(tip.phase_deg, 4)}°` : "");
+  const i = u.cursor.idx, b = view && view.bode, el = $("datatip");
+  const on = b && i !== null && i !== undefined && u.cursor.left >= 0;
+  const tip = on ? { w: b.w[i], mag_db: b.mag_db[i], phase_deg: b.phase_deg[i] } : null;
+  if (u.over.matches(":hover") || !tip) {  // the plot under the pointer places it
+    window.studio.tip = tip;
+    if (el.hidden !== !tip) el.hidden = !tip;
+    if (!tip) return;
+    setText(el, `ω = ${fmt(tip.w, 4)} rad/s\n|L| = ${signed(tip.mag_db, 4)} dB\narg L = ${signed(tip.phase_deg, 4)}°`);
+    const box = u.over.getBoundingClientRect(), right = u.cursor.left > box.width - 170;
+    el.style.left = `${box.left + u.cursor.left + (right ? -160 : 14)}px`;
+    el.style.top = `${box.top + u.cursor.top + 14}px`;
+  }
 }
 const bodeCursor = { sync: { key: "bode" } };
 const magPlot = chart($("bode-mag"), {
@@ -377,6 +386,9 @@ const UNIT_CIRCLE = { x: CIRCLE.map(Math.cos), y: CIRCLE.map(Math.sin), color: "
 function showView(message) {
   showMissing("");
   view = message;
+  const c = message.controller;
+  setText($("pid-gains"), c.kind === "PIDController"
+    ? `kp = ${fmt(c.kp, 4)} V s/rad, ki = ${fmt(c.ki, 4)} V/rad (k1 = ki, z = ki/kp)` : "");
   window.studio.view = message;
   const m = message.margins;
   setText($("pm"), signed(m.phase_margin_deg, 4));
