@@ -149,7 +149,8 @@ def loop_locus(loop: RationalLoop, k1: float) -> LoopLocus:
     ((30, 2), True)
     """
     decade = 10.0 ** round(math.log10(k1))
-    shape = RationalLoop(tuple(c / k1 for c in loop.num), loop.den, loop.delay_s)
+    # The loop at k1 = 1, to 12 digits: the same shape at another k1 is the same cache key.
+    shape = RationalLoop(tuple(float(f"{c / k1:.12g}") for c in loop.num), loop.den, loop.delay_s)
     reach = _reach(shape, decade)
     values, poles = _cached(shape, decade, reach)
     return LoopLocus(
