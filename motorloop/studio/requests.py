@@ -24,6 +24,7 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.errors import ParameterError
+from motorloop.model import FirstOrderPlant
 from motorloop.pid import PIDController
 from motorloop.plant.experiments import ExperimentKind
 from motorloop.specs import Semantics, Specs
@@ -68,7 +69,7 @@ WINDOW_S = Bound(-1e9, 1e9, unit="s")
 #: narrower span than the command line's (:attr:`PIController.BOUNDS`, 1e-12 to 1e12).
 DESIGN_K1 = Bound(1e-4, 1e4, unit="V/rad")
 DESIGN_Z = Bound(1e-3, 1e5, unit="rad/s")
-#: A PID's z = ki/kp: no root locus is drawn for it, and a synthesis' PID may have kp
+#: A PID's z = ki/kp: no zero at -z is drawn for it (its zeros are N's), and a PID may have kp
 #: near 0 (``motorloop design --controller pid`` often puts kp on its lower bound).
 DESIGN_PID_Z = Bound(1e-3, 1e12, unit="rad/s")
 #: A PID's derivative gain and its filter's time constant in the designer (0: the PI).
@@ -173,8 +174,15 @@ REQUEST_FIELDS: dict[str, dict[str, Field]] = {
         "id": _ID,
         "specs": Fields(SPEC_FIELDS),
         "objective": Choice(("ki", "crossover"), "ki"),
+        "kind": Choice(("pi", "pid"), "pi"),
     },
     "load": {"id": _ID, "document": Document()},
+    # A model the student enters (k0 a/(s + a) e^(-s delay_s)): the ranges of model files.
+    "set_model": {
+        "k0": Number(FirstOrderPlant.BOUNDS["k0"]),
+        "a": Number(FirstOrderPlant.BOUNDS["a"]),
+        "delay_s": Number(FirstOrderPlant.BOUNDS["delay_s"], 0.0),
+    },
     "to_bench": {},
 }
 
@@ -253,6 +261,8 @@ def check_request(raw: object, *, voltage_limit_v: float) -> Request:
             _number("z", DESIGN_Z, fields["z"])  # the PI's root locus is drawn for these
         except ParameterError as err:
             raise RequestError(str(err), kind) from None
+    if kind == "set_model" and not {"k0", "a"} <= set(fields):
+        raise RequestError("set_model needs k0 and a (the model k0 a/(s + a))", kind)
     if kind == "experiment" and fields["kind"] == "step":
         if fields["step_time_s"] >= fields["duration_s"]:
             raise RequestError(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 
 import numpy as np
 import pytest
@@ -265,23 +266,89 @@ def test_pause_cursors_and_export_of_what_is_on_screen(page, studio, tmp_path, c
     assert_allclose([fit["k0"], fit["a"]], [capture["k0"], capture["a"]], rtol=0.05)
 
 
-def test_dragging_on_the_bode_plot_moves_gain_and_zero(page, studio):
+def _drag(page, box, start, end):
+    """Press at ``start``, move to ``end`` in steps with the button held, release (CSS px)."""
+    page.mouse.move(box["x"] + start[0], box["y"] + start[1])
+    page.mouse.down()
+    page.mouse.move(box["x"] + end[0], box["y"] + end[1], steps=6)
+    page.mouse.up()
+    page.wait_for_function("window.studio.view.id === window.studio.pending")
+    return page.evaluate("window.studio.view.controller")
+
+
+def test_dragging_the_zero_marker_along_the_frequency_axis_sets_z(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    k1 = page.evaluate("window.studio.view.controller.k1")
+    zero = page.evaluate("window.studio.handles.zero()")
+    box = page.locator("#bode-mag .u-over").bounding_box()
+    end = (zero["x"] + 0.15 * box["width"], zero["y"] + 25)  # right, and a little down
+    # The frequency under the pointer where the drag ends, on the axis the drag held still.
+    w_end = page.evaluate(f"window.studio.plots.magPlot.posToVal({end[0]}, 'x')")
+    got = _drag(page, box, (zero["x"], zero["y"]), end)
+    drag = page.evaluate("window.studio.drag")
+    assert drag["mode"] == "zero"
+    assert_allclose(got["z"], drag["to"][0], rtol=1e-5)  # z is the pointer's w (6 digits)
+    assert_allclose(got["z"], w_end, rtol=3e-3)  # ... where the mouse went, to a pixel
+    assert got["k1"] == k1  # the gain stays
+    assert_allclose(float(page.input_value("#z-num")), got["z"], rtol=1e-5)
+    # The marker sits on the new curve at the new zero.
+    moved = page.evaluate("window.studio.handles.zero()")
+    assert_allclose(moved["x"], end[0], atol=1.0)
+
+
+def test_dragging_the_magnitude_curve_up_sets_k1_and_holds_z(page, studio):
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
     k1, z = page.evaluate("[window.studio.view.controller.k1, window.studio.view.controller.z]")
     box = page.locator("#bode-mag .u-over").bounding_box()
-    page.mouse.move(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
-    page.mouse.down()
-    page.mouse.move(box["x"] + 0.7 * box["width"], box["y"] + 0.3 * box["height"], steps=5)
-    page.mouse.up()
-    page.wait_for_function("window.studio.view.id === window.studio.pending")
+    start, end = (
+        (0.8 * box["width"], 0.5 * box["height"]),
+        (0.7 * box["width"], 0.3 * box["height"]),
+    )
+    got = _drag(page, box, start, end)
     drag = page.evaluate("window.studio.drag")
-    (w0, db0), (w1, db1) = drag["from"], drag["to"]
-    assert db1 > db0 and w1 > w0  # up and to the right
-    got = page.evaluate("window.studio.view.controller")
-    # Up by d dB multiplies k1 by 10^(d/20); right by a ratio multiplies z by it.
+    (_, db0), (_, db1) = drag["from"], drag["to"]
+    assert drag["mode"] == "gain" and db1 > db0
+    # Up by d dB multiplies k1 by 10^(d/20); left and right move nothing.
     assert_allclose(got["k1"], k1 * 10 ** ((db1 - db0) / 20), rtol=1e-5)
-    assert_allclose(got["z"], z * w1 / w0, rtol=1e-5)
+    assert_allclose(float(page.input_value("#k1-num")), got["k1"], rtol=1e-5)
+    assert got["z"] == z
+
+
+def test_dragging_a_closed_loop_pole_along_the_root_locus_sets_k1(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    view = page.evaluate("window.studio.view")
+    k1, z, lc = view["controller"]["k1"], view["controller"]["z"], view["locus"]
+    pole = page.evaluate("window.studio.handles.poles()")[0]
+    # Every locus point on screen (CSS px), with its gain index.
+    points = page.evaluate(
+        """(lc) => { const m = document.getElementById('locus')._view, out = [];
+           lc.re.forEach((row, j) => row.forEach((x, i) => {
+             if (x !== null) out.push([m.sx(x), m.sy(lc.im[j][i]), i]); }));
+           return out; }""",
+        lc,
+    )
+
+    # The target: a point at a gain of the same decade (the drawn locus stays the same),
+    # the one farthest from the points of other gains (no other branch passes there).
+    def room(p):
+        return min(math.hypot(p[0] - q[0], p[1] - q[1]) for q in points if q[2] != p[2])
+
+    candidates = [p for p in points if 1.2 <= lc["k1"][p[2]] <= 0.8 * k1]
+    *target, i = max(candidates, key=room)
+    assert room((*target, i)) > 3  # a pixel or two of the pointer cannot reach another gain
+    box = page.locator("#locus").bounding_box()
+    got = _drag(page, box, pole, target)
+    assert page.evaluate("window.studio.drag.mode") == "locus"
+    # k1 is the gain of the locus point under the pointer: that point's, to a pixel
+    # (the gains 1.27 apart are a segment of tens of pixels).
+    assert_allclose(got["k1"], page.evaluate("window.studio.drag.k1"), rtol=1e-5)
+    assert_allclose(got["k1"], lc["k1"][i], rtol=0.03)
+    assert abs(got["k1"] - lc["k1"][i]) < 0.5 * abs(lc["k1"][i + 1] - lc["k1"][i])
+    assert_allclose(float(page.input_value("#k1-num")), got["k1"], rtol=1e-5)
+    assert got["z"] == z
 
 
 def test_a_read_only_tab_can_press_stop_and_the_plant_goes_to_zero_volt(browser, page, studio):
@@ -529,7 +596,7 @@ def test_table_1_shows_offset_and_output_amplitude_and_deletes_one_row(page, stu
 def test_the_red_infeasible_line_goes_when_the_specs_change(page, studio, monkeypatch):
     from motorloop.studio import designs
 
-    def infeasible(plant, specs, *, objective="ki"):  # the synthesis' answer to a conflict
+    def infeasible(plant, specs, *, objective="ki", kind="pi"):  # the answer to a conflict
         return designs.OptimiseOutcome(None, (), ("pm", "hf"), {}, "pm and hf conflict")
 
     monkeypatch.setattr(designs, "optimise", infeasible)
@@ -623,7 +690,7 @@ def test_a_scope_cursor_reads_its_time_from_the_trigger(page, studio):
 def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(page, studio):
     # PID selected with kd and tf: the readouts, Bode, step and spec table are the Loop
     # engine's for that PID (exact delays); the bench's design is the PID; Optimise says
-    # it designs the PI.
+    # it designs the PID.
     from motorloop.pid import PIDController
     from motorloop.studio.designview import design_view
     from motorloop.studio.state import DESIGNER_REFERENCE_RAD_S
@@ -641,7 +708,7 @@ def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(pag
         f"window.studio.stats.views > {views} && window.studio.view.id === window.studio.pending"
         " && window.studio.view.controller.kd === 0.003"
     )
-    assert page.is_visible("#pid-knobs") and "designs the PI" in page.inner_text("#optimise-note")
+    assert page.is_visible("#pid-knobs") and "designs the PID" in page.inner_text("#optimise-note")
     shown = page.evaluate("window.studio.view")
     c = shown["controller"]
     assert c["kind"] == "PIDController" and c["tf"] == 0.002
@@ -665,22 +732,80 @@ def test_the_pid_switch_shows_the_loop_engines_figures_and_the_bench_runs_it(pag
     assert_allclose(step, engine.step.output, rtol=1e-9, atol=1e-12)
     assert [ch["passed"] for ch in shown["checks"]] == [ch.passed for ch in engine.checks]
     assert studio.state.design == pid  # what the bench's closed loop runs
+    # The PID's root locus (k1 = ki, its ratios held, the delay exact) is drawn, as the PI's.
+    design_poles = engine.locus.design_poles
+    assert_allclose(shown["locus"]["poles_re"], design_poles.real, rtol=1e-9, atol=1e-9)
+    assert_allclose(shown["locus"]["poles_im"], design_poles.imag, rtol=1e-9, atol=1e-9)
+    assert "k1 = ki" in page.text_content("#locus-title") and page.is_visible("#locus")
+    assert int(page.get_attribute("#locus", "data-drawn")) >= 2
 
 
-def test_optimise_with_the_pid_selected_designs_the_pi_and_the_page_goes_back_to_it(page, studio):
+def test_optimise_with_the_pid_selected_designs_the_cli_s_pid_and_the_page_stays_live(
+    page, studio, monkeypatch, capsys
+):
+    import json
+    import threading
+
+    from motorloop.cli import main
+    from motorloop.defaults import DEFAULT_QUESTION as question
+    from motorloop.optimize.pid_design import design_pid
+    from motorloop.specs import Specs
+    from motorloop.studio import designs
+
+    release, real = threading.Event(), designs.optimise
+
+    def held(*args, **kwargs):  # the synthesis waits for the test: the page's wait is seen
+        release.wait()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(designs, "optimise", held)
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
     page.select_option("#kind", "pid")
-    page.fill("#kd-num", "0.003")
-    page.dispatch_event("#kd-num", "change")
     page.wait_for_function("window.studio.view.controller.kind === 'PIDController'")
     page.click("#optimise")
+    assert page.is_disabled("#optimise") and "optimising" in page.inner_text("#optimised")
+    views = page.evaluate("window.studio.stats.views")
+    page.evaluate(
+        """() => { const s = document.getElementById('z');
+                   s.value = '1.5'; s.dispatchEvent(new Event('input')); }"""
+    )  # a slider moved while the synthesis runs is answered: the page is live
     page.wait_for_function(
-        "window.studio.optimised !== undefined"
-        " && window.studio.view.controller.kind === 'PIController'"
+        f"window.studio.stats.views > {views} && window.studio.view.id === window.studio.pending"
     )
-    assert page.input_value("#kind") == "pi" and page.is_hidden("#pid-knobs")
-    assert studio.state.derivative is None and studio.state.design == studio.state.controller
+    assert page.evaluate("window.studio.optimised === undefined")
+    release.set()
+    page.wait_for_function(
+        "window.studio.optimised !== undefined && window.studio.view.id === null"
+        " && window.studio.view.controller.kind === 'PIDController'"
+    )
+    assert not page.is_disabled("#optimise")
+    # The synthesis `motorloop design --controller pid` runs, on the same loop.
+    model = studio.state.model
+    direct = design_pid(question.implementation.in_loop(model), Specs(), safety=question.safety)
+    capsys.readouterr()
+    flags = ["--k0", repr(model.k0), "--a", repr(model.a), "--dead-time", repr(model.delay_s)]
+    assert main(["design", "--controller", "pid", *flags, "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    view = page.evaluate("window.studio.view")
+    c = view["controller"]
+    for name in ("kp", "ki", "kd", "tf"):
+        assert_allclose(c[name], getattr(direct, name), rtol=1e-9)
+        assert_allclose(c[name], cli[name], rtol=1e-9)
+    assert page.input_value("#kind") == "pid" and page.is_visible("#pid-knobs")
+    assert_allclose(float(page.input_value("#k1-num")), direct.ki, rtol=1e-5)  # k1 = ki
+    assert_allclose(float(page.input_value("#kd-num")), direct.kd, rtol=1e-5)
+    assert_allclose(float(page.input_value("#tf-num")), direct.tf, rtol=1e-5)
+    gains = page.inner_text("#pid-gains")  # kp and ki beside the knobs, 4 digits
+    for name in ("kp", "ki"):
+        shown_gain = float(re.search(rf"{name} = ([0-9.e+-]+)", gains).group(1))
+        assert_allclose(shown_gain, getattr(direct, name), rtol=1e-3)
+    assert all(ch["passed"] for ch in view["checks"]) and "FAIL" not in page.inner_text("#checks")
+    shown = page.inner_text("#optimised")
+    assert all(name in shown for name in direct.binding)
+    ratio = cli["over_pi"]["objective_ratio"]
+    assert f"objective x{ratio:.4g}" in shown  # the gain over the PI, as the CLI prints it
+    assert isinstance(studio.state.design, type(direct.controller))
 
 
 # -- the PID in the designer's files and history ----------------------------------------------
@@ -827,17 +952,20 @@ def test_a_design_saved_right_after_optimise_in_the_page_is_the_optimum(page, st
 
     _open(page, studio, "designer")
     page.wait_for_function("window.studio.stats.views >= 1")
-    _show_pid(page)  # Optimise from the PID: it designs the PI, and the file says so
-    page.click("#optimise")
-    page.wait_for_function(
-        "window.studio.optimised !== undefined && window.studio.optimised.feasible"
-        " && window.studio.view.controller.kind === 'PIController'"
-    )
-    optimised = page.evaluate("window.studio.optimised")
-    document = json.loads(_save(page, tmp_path).read_text())
-    assert document["kind"] == "PIDesign" and document["objective"] != "manual"
-    assert document["binding"] == optimised["binding"] and document["binding"]
-    assert document["k1"] == optimised["controller"]["k1"]
+    for kind, design_kind in (("pid", "PIDDesign"), ("pi", "PIDesign")):
+        page.select_option("#kind", kind)
+        page.click("#optimise")
+        page.wait_for_function(
+            f"window.studio.optimised && window.studio.optimised.kind === '{kind}'"
+            " && window.studio.optimised.feasible && window.studio.view.id === null"
+        )
+        optimised = page.evaluate("window.studio.optimised")
+        document = json.loads(_save(page, tmp_path).read_text())
+        assert document["kind"] == design_kind and document["objective"] != "manual"
+        assert document["binding"] == optimised["binding"] and document["binding"]
+        gains = ("kp", "ki", "kd", "tf") if kind == "pid" else ("k1", "z")
+        assert [document[g] for g in gains] == [optimised["controller"][g] for g in gains]
+        page.evaluate("window.studio.optimised = undefined")
 
 
 # -- the specs' regions on the Bode plots (issue 25: what sisotool gives) ---------------------
@@ -920,3 +1048,102 @@ def test_a_fast_slider_keeps_one_view_request_in_flight_and_ends_on_the_last_pos
     )
     assert page.evaluate("window.studio.countSent()") == 2  # then only the latest
     assert_allclose(page.evaluate("window.studio.view.controller.z"), 10**2.0, rtol=1e-5)
+
+
+# -- the answer is not pre-loaded (issue 25, item 8) ------------------------------------------
+
+
+def test_a_fresh_studio_says_what_is_missing_and_shows_no_design_until_one_is_set(
+    page, fresh_studio
+):
+    from motorloop.controller import PIController
+    from motorloop.model import FirstOrderPlant
+
+    _open(page, fresh_studio, "bench")
+    assert "no model yet" in page.inner_text("#model")
+    assert "no design yet" in page.inner_text("#design")
+    _open(page, fresh_studio, "designer")
+    page.wait_for_function("window.studio.missing !== undefined")
+    said = page.inner_text("#missing")
+    assert "No model yet" in said and "No design yet" in said and "Identify" in said
+    # Nothing is shown as if it passed: no readouts, no spec table, no view asked for.
+    assert page.inner_text("#pm") == "–" and page.locator("#checks tbody tr").count() == 0
+    assert page.evaluate("window.studio.stats.views") == 0
+    assert page.input_value("#k1-num") == "" and page.input_value("#z-num") == ""
+    # The student enters a model: only the design is missing then.
+    page.fill("#model-k0", "18.5")
+    page.fill("#model-a", "41")
+    page.click("#use-model")
+    page.wait_for_function("window.studio.model && window.studio.model.a === 41")
+    page.wait_for_function("!window.studio.missing.includes('No model')")
+    assert "No design yet: set k1 and z" in page.inner_text("#missing")
+    assert fresh_studio.state.model == FirstOrderPlant(18.5, 41.0)
+    page.fill("#k1-num", "3")
+    page.dispatch_event("#k1-num", "change")
+    page.wait_for_function("window.studio.missing.includes('set z')")
+    assert page.evaluate("window.studio.stats.views") == 0
+    page.fill("#z-num", "40")
+    page.dispatch_event("#z-num", "change")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.missing === ''")
+    assert page.is_hidden("#missing") and page.locator("#checks tbody tr").count() >= 4
+    assert fresh_studio.state.design == PIController(3.0, 40.0)
+
+
+# -- data tips and zoom (issue 25: what sisotool gives) --------------------------------------
+
+
+def test_hovering_the_bode_plot_reads_w_gain_and_phase_there(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    box = page.locator("#bode-phase .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.6 * box["width"], box["y"] + 0.5 * box["height"])
+    page.wait_for_function("window.studio.tip !== null && window.studio.tip !== undefined")
+    tip, bode = page.evaluate("[window.studio.tip, window.studio.view.bode]")
+    i = bode["w"].index(tip["w"])  # the grid point under the pointer: the engine's numbers
+    assert (tip["mag_db"], tip["phase_deg"]) == (bode["mag_db"][i], bode["phase_deg"][i])
+    w_pointer = page.evaluate(f"window.studio.plots.phasePlot.posToVal({0.6 * box['width']}, 'x')")
+    assert_allclose(tip["w"], w_pointer, rtol=0.05)  # the nearest of 400 points per 5 decades
+    text = page.inner_text("#datatip")
+    assert f"{tip['w']:.4g}" in text and "dB" in text and "°" in text
+    near = page.locator("#datatip").bounding_box()  # beside the pointer, not over the page
+    assert abs(near["y"] - (box["y"] + 0.5 * box["height"])) < 40
+    # The magnitude plot's cursor follows (the two are linked).
+    assert page.evaluate("window.studio.plots.magPlot.cursor.idx") == i
+
+
+def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
+    full = page.evaluate(scale.format("magPlot"))
+    box = page.locator("#bode-mag .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+    page.mouse.wheel(0, -120)  # in
+    page.wait_for_function(f"window.studio.plots.magPlot.scales.x.max < {full[1]}")
+    zoomed = page.evaluate(scale.format("magPlot"))
+    ratio = math.log10(zoomed[1] / zoomed[0]) / math.log10(full[1] / full[0])
+    assert_allclose(ratio, 0.8, rtol=1e-6)  # a fifth of the decades, around the pointer
+    assert_allclose(page.evaluate(scale.format("phasePlot")), zoomed, rtol=1e-9)
+    # A new view (a slider moved) keeps the zoom.
+    views = page.evaluate("window.studio.stats.views")
+    page.evaluate(
+        """() => { const s = document.getElementById('z');
+                   s.value = '1.7'; s.dispatchEvent(new Event('input')); }"""
+    )
+    page.wait_for_function(f"window.studio.stats.views > {views}")
+    assert_allclose(page.evaluate(scale.format("magPlot")), zoomed, rtol=1e-9)
+    page.mouse.dblclick(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+    page.wait_for_function("window.studio.plots.magPlot._zoom === null")
+    for plot in ("magPlot", "phasePlot"):  # the whole curve, in whole decades, again
+        assert_allclose(page.evaluate(scale.format(plot)), full, rtol=1e-12)
+    # The root locus zooms around the pointer too, and resets.
+    locus = page.locator("#locus").bounding_box()
+    before = page.evaluate("document.getElementById('locus')._view.limits")
+    page.mouse.move(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
+    page.mouse.wheel(0, -120)
+    page.wait_for_function("document.getElementById('locus')._zoom")
+    after = page.evaluate("document.getElementById('locus')._view.limits")
+    assert_allclose(after[1] - after[0], 0.8 * (before[1] - before[0]), rtol=1e-9)
+    page.mouse.dblclick(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
+    page.wait_for_function("!document.getElementById('locus')._zoom")
+    assert_allclose(page.evaluate("document.getElementById('locus')._view.limits"), before)

@@ -24,6 +24,13 @@ function markers(u, key) {
     if (key === "mag") g.fillText(label, x + 6, u.bbox.top + dy * dpr);
   }
   specLabels(u, key);
+  const zm = key === "mag" ? zeroMarker() : null;
+  if (zm) {  // the PI's zero: a handle on the curve at w = z
+    const x = u.valToPos(zm.w, "x", true), y = u.valToPos(zm.db, "y", true);
+    g.setLineDash([]); g.strokeStyle = g.fillStyle = "#1d2433"; g.lineWidth = 2 * dpr;
+    g.beginPath(); g.arc(x, y, 6 * dpr, 0, 2 * Math.PI); g.stroke();
+    g.fillText("z", x + 8 * dpr, y - 8 * dpr);
+  }
   const pm = pmMarker();
   if (key === "phase" && pm) {
     const x = u.valToPos(pm.w, "x", true), y0 = u.valToPos(pm.from, "y", true), y1 = u.valToPos(pm.to, "y", true);
@@ -100,9 +107,29 @@ function phaseRange(u, lo, hi) {
   return [45 * Math.floor((a - 10) / 45), 45 * Math.ceil((z + 10) / 45)];
 }
 
-const logX = { x: { time: false, distr: 3, log: 10 } };
+// The x axes: whole decades, or the wheel's zoom while there is one (zoomable).
+const logX = { x: { time: false, distr: 3, log: 10,
+  range: (u, lo, hi) => u._zoom || uPlot.rangeLog(lo, hi, 10, true) } };
+// The data tip: hovering either Bode plot reads ω, |L| and arg L at the pointer's
+// frequency (the two cursors move together), in a box beside the pointer of the plot
+// hovered (fixed: it never moves the page).
+function dataTip(u) {
+  const i = u.cursor.idx, b = view && view.bode, el = $("datatip");
+  const on = b && i !== null && i !== undefined && u.cursor.left >= 0;
+  const tip = on ? { w: b.w[i], mag_db: b.mag_db[i], phase_deg: b.phase_deg[i] } : null;
+  if (u.over.matches(":hover") || !tip) {  // the plot under the pointer places it
+    window.studio.tip = tip;
+    if (el.hidden !== !tip) el.hidden = !tip;
+    if (!tip) return;
+    setText(el, `ω = ${fmt(tip.w, 4)} rad/s\n|L| = ${signed(tip.mag_db, 4)} dB\narg L = ${signed(tip.phase_deg, 4)}°`);
+    const box = u.over.getBoundingClientRect(), right = u.cursor.left > box.width - 170;
+    el.style.left = `${box.left + u.cursor.left + (right ? -160 : 14)}px`;
+    el.style.top = `${box.top + u.cursor.top + 14}px`;
+  }
+}
+const bodeCursor = { sync: { key: "bode" } };
 const magPlot = chart($("bode-mag"), {
-  height: 230, cursor: { drag: { x: false, y: false } },
+  height: 230, cursor: { ...bodeCursor, drag: { x: false, y: false } },
   // While a drag is on, the dB axis holds still, so the pointer means the same dB throughout.
   scales: { ...logX, y: { range: (u, lo, hi) => frozenY || uPlot.rangeNum(lo, hi, 0.1, true) } },
   series: [{ label: "ω (rad/s)" }, { label: "|KG| dB", stroke: "#1f5eff", width: 2 },
@@ -110,41 +137,108 @@ const magPlot = chart($("bode-mag"), {
     { label: "0 dB", stroke: "#98a2b3", dash: [4, 4] },
     { label: "pinned |KG| dB", stroke: "#7a5af8", width: 1.5, dash: [8, 4] },
     { label: "GM bound", stroke: "#b42318", width: 1, dash: [2, 3], fill: "rgba(180,35,24,0.06)", fillTo: 0 }],
-  hooks: { draw: [(u) => markers(u, "mag")] },
+  hooks: { draw: [(u) => markers(u, "mag")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [null, null], [0, 0], [null, null], [null, null]]);
 const phasePlot = chart($("bode-phase"), {
-  height: 190, scales: { ...logX, y: { range: phaseRange } },
+  height: 190, scales: { ...logX, y: { range: phaseRange } }, cursor: { ...bodeCursor, drag: { x: false, y: false } },
   axes: [{}, { values: (u, splits) => splits.map((v) => `${signed(v, 4)}°`), size: 56 }],
   series: [{ label: "ω (rad/s)" }, { label: "arg KG (deg)", stroke: "#1f5eff", width: 2 },
     { label: "−180°", stroke: "#98a2b3", dash: [4, 4] },
     { label: "PM bound", stroke: "#067647", width: 1, dash: [2, 3], fill: "rgba(6,118,71,0.08)",
       fillTo: () => { const pm = pmMarker(); return pm ? pm.line : -180; } }],
-  hooks: { draw: [(u) => markers(u, "phase")] },
+  hooks: { draw: [(u) => markers(u, "phase")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [-180, -180], [null, null]]);
 const stepPlot = chart($("step"), {
   height: 220,
-  scales: { x: { time: false }, v: { auto: true } },
+  scales: { x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] }, v: { auto: true } },
   axes: [{}, { label: "rad/s" }, { scale: "v", side: 1, label: "u (V)", grid: { show: false } }],
   series: [{ label: "t (s)" }, { label: "y", stroke: "#1f5eff", width: 2 },
     { label: "r", stroke: "#98a2b3", dash: [4, 4] }, { label: "u", stroke: "#f79009", scale: "v" }],
 }, [[0, 1], [0, 0], [0, 0], [0, 0]]);
 window.studio.plots = { magPlot, phasePlot, stepPlot };
+zoomable([magPlot, phasePlot]);
+zoomable([stepPlot]);
 
-// Drag on the magnitude plot: up and down scales the gain k1 (a shift of the curve by the
-// dB dragged), left and right moves the zero z by the frequency ratio dragged. The new
-// k1 and z go to the engine like a slider's; the plots come back from it.
+// sisotool's handles. On the magnitude plot, the PI's zero (the ring on the curve at
+// w = z): dragged along the frequency axis, z follows the pointer; anywhere else, the
+// curve: dragged up or down, k1 scales it by the dB dragged (z held). On the root locus,
+// a closed-loop pole of the design (a red dot): dragged along the locus, k1 is the gain
+// of the locus point nearest the pointer. The new knobs go to the engine as a slider's;
+// the plots come back from it. While a drag is on, the axes hold still.
+const HIT_PX = 10;
+const DESIGN_K1 = [1e-4, 1e4], DESIGN_Z = [1e-3, 1e5];  // requests.py's ranges
+const clamp = (v, [lo, hi]) => Math.min(hi, Math.max(lo, v));
+function zeroMarker() {  // the PI's zero on the curve: w = z and |KG(jz)| in dB (log-interpolated)
+  if (!view || view.controller.kind === "PIDController") return null;
+  const b = view.bode, z = view.controller.z, i = b.w.findIndex((w) => w >= z);
+  if (i <= 0 || b.mag_db[i] === null || b.mag_db[i - 1] === null) return null;
+  const t = Math.log(z / b.w[i - 1]) / Math.log(b.w[i] / b.w[i - 1]);
+  return { w: z, db: b.mag_db[i - 1] + t * (b.mag_db[i] - b.mag_db[i - 1]) };
+}
+window.studio.handles = {
+  zero() {  // CSS px in the plot's overlay
+    const zm = zeroMarker();
+    return zm && { x: magPlot.valToPos(zm.w, "x"), y: magPlot.valToPos(zm.db, "y") };
+  },
+  poles() {  // CSS px in the locus canvas
+    const map = $("locus")._view;
+    return view && map ? view.locus.poles_re.map((re, i) => [map.sx(re), map.sy(view.locus.poles_im[i])]) : [];
+  },
+};
 let grab = null;
 magPlot.over.addEventListener("mousedown", (e) => {
+  if (!view) return;
+  const zm = window.studio.handles.zero();
+  const onZero = zm && Math.hypot(e.offsetX - zm.x, e.offsetY - zm.y) <= HIT_PX;
   frozenY = [magPlot.scales.y.min, magPlot.scales.y.max];
-  grab = { w: magPlot.posToVal(e.offsetX, "x"), db: magPlot.posToVal(e.offsetY, "y"),
-    k1: Number($("k1-num").value), z: Number($("z-num").value) };
+  grab = { mode: onZero ? "zero" : "gain", w: magPlot.posToVal(e.offsetX, "x"),
+    db: magPlot.posToVal(e.offsetY, "y"), k1: Number($("k1-num").value), z: Number($("z-num").value) };
 });
-window.addEventListener("mouseup", () => { if (grab) remember(); grab = null; frozenY = null; });
+window.addEventListener("mouseup", () => {
+  if (grab || locusGrab) remember();
+  grab = null; frozenY = null;
+  if (locusGrab) { locusGrab = null; if (view) showView(view); }  // the locus' own limits again
+});
 magPlot.over.addEventListener("mousemove", (e) => {
   if (!grab || !(e.buttons & 1)) return;
   const w = magPlot.posToVal(e.offsetX, "x"), db = magPlot.posToVal(e.offsetY, "y");
-  window.studio.drag = { from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
-  setController(grab.k1 * 10 ** ((db - grab.db) / 20), grab.z * (w / grab.w));
+  window.studio.drag = { mode: grab.mode, from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
+  if (grab.mode === "zero") setController(grab.k1, clamp(w, DESIGN_Z));
+  else setController(clamp(grab.k1 * 10 ** ((db - grab.db) / 20), DESIGN_K1), grab.z);
+  requestView();
+});
+
+// The locus point nearest (px, py), CSS px: the gain there, log-interpolated along the
+// segment between two successive gains of a root.
+function locusGain(px, py) {
+  const lc = view.locus, map = $("locus")._view;
+  let best = { d: Infinity, k1: null };
+  for (let j = 0; j < lc.re.length; j++) {
+    for (let i = 0; i < lc.k1.length; i++) {
+      if (lc.re[j][i] === null) continue;
+      const ax = map.sx(lc.re[j][i]), ay = map.sy(lc.im[j][i]);
+      const nx = i + 1 < lc.k1.length && lc.re[j][i + 1] !== null;
+      const bx = nx ? map.sx(lc.re[j][i + 1]) : ax, by = nx ? map.sy(lc.im[j][i + 1]) : ay;
+      const len2 = (bx - ax) ** 2 + (by - ay) ** 2;
+      const t = len2 > 0 ? Math.min(1, Math.max(0, ((px - ax) * (bx - ax) + (py - ay) * (by - ay)) / len2)) : 0;
+      const d = Math.hypot(px - ax - t * (bx - ax), py - ay - t * (by - ay));
+      if (d < best.d) best = { d, k1: nx ? lc.k1[i] * (lc.k1[i + 1] / lc.k1[i]) ** t : lc.k1[i] };
+    }
+  }
+  return best.k1;
+}
+let locusGrab = null;
+$("locus").addEventListener("mousedown", (e) => {
+  if (!view) return;
+  const onPole = window.studio.handles.poles().some(([x, y]) => Math.hypot(e.offsetX - x, e.offsetY - y) <= HIT_PX);
+  if (onPole) locusGrab = { limits: $("locus")._view.limits, z: Number($("z-num").value) };
+});
+$("locus").addEventListener("mousemove", (e) => {
+  if (!locusGrab || !(e.buttons & 1)) return;
+  const k1 = locusGain(e.offsetX, e.offsetY);
+  if (k1 === null) return;
+  window.studio.drag = { mode: "locus", k1 };
+  setController(clamp(k1, DESIGN_K1), locusGrab.z);
   requestView();
 });
 
@@ -230,22 +324,59 @@ function controllerFields() {
 // One view request in flight at a time: while the engine computes one, the latest input
 // waits and goes when the answer comes (a fast drag never queues stale positions).
 let inFlight = null;
+// What the page lacks to show a design: the model, or k1 and z ("" when nothing).
+// The studio starts with neither (the answer is not pre-loaded); the page says so
+// instead of showing figures.
+function missing() {
+  const k1 = Number($("k1-num").value), z = Number($("z-num").value);
+  const parts = [];
+  if (!window.studio.model) parts.push("No model yet: run a step on the bench and press Identify, or enter k0 and a below (Use this model).");
+  if (!(k1 > 0 && z > 0)) parts.push(`No design yet: set ${k1 > 0 ? "z" : z > 0 ? "k1" : "k1 and z"} (the sliders or the numbers), or press Optimise.`);
+  return parts.join(" ");
+}
+function showMissing(text) {
+  window.studio.missing = text;
+  if ($("missing").hidden !== !text) $("missing").hidden = !text;
+  setText($("missing"), text);
+  if (!text) return;
+  status(text, false);
+  view = null;
+  window.studio.view = null;
+  for (const id of ["pm", "gm", "wc", "dm", "stable"]) setText($(id), "–");
+  fillRows($("checks").tBodies[0], []);
+  showMetrics($("metrics"), null);
+  for (const plot of [magPlot, phasePlot, stepPlot]) plot.setData(plot.data.map(() => []));
+  for (const id of ["nyquist", "locus"]) xyPlot($(id), [], { limits: [-1, 1, -1, 1] });
+}
+function showModelEntry(model) {
+  window.studio.model = model;
+  if (!model) return;
+  setField($("model-k0"), fmt(model.k0, 6)); setField($("model-a"), fmt(model.a, 6));
+  setField($("model-delay"), fmt(model.delay_s, 6));
+}
+
 function requestView() {
+  const lacking = missing();
+  showMissing(lacking);
+  if (lacking) return;
   requestId += 1;
   window.studio.pending = requestId;
   if (inFlight && performance.now() - inFlight.at < 2000) { inFlight.queued = true; return; }
   sendView();
 }
 function sendView() {
-  inFlight = { id: requestId, at: performance.now(), queued: false };
+  inFlight = { id: requestId, at: performance.now(), queued: false, then: inFlight && inFlight.then };
   api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(), specs: specs() });
 }
 function answered(id) {  // the request in flight is answered (or refused): send the latest
   if (!inFlight || inFlight.id !== id) return;
-  const again = inFlight.queued;
+  const again = inFlight.queued, next = inFlight.then;
   inFlight = null;
+  if (next) next();
   if (again) sendView();
 }
+// After the view in flight, if any: an older view answered after the optimum would replace it.
+function afterView(send) { if (inFlight) inFlight.then = send; else send(); }
 
 const CIRCLE = [...Array(101).keys()].map((k) => (2 * Math.PI * k) / 100);
 const UNIT_CIRCLE = { x: CIRCLE.map(Math.cos), y: CIRCLE.map(Math.sin), color: "#d0d5dd", width: 1 };
@@ -253,7 +384,11 @@ const UNIT_CIRCLE = { x: CIRCLE.map(Math.cos), y: CIRCLE.map(Math.sin), color: "
 // The view's text first, then its plots: the canvases are drawn once the page's text
 // has changed, so the browser lays the page out once per view.
 function showView(message) {
+  showMissing("");
   view = message;
+  const c = message.controller;
+  setText($("pid-gains"), c.kind === "PIDController"
+    ? `kp = ${fmt(c.kp, 4)} V s/rad, ki = ${fmt(c.ki, 4)} V/rad (k1 = ki, z = ki/kp)` : "");
   window.studio.view = message;
   const m = message.margins;
   setText($("pm"), signed(m.phase_margin_deg, 4));
@@ -263,8 +398,10 @@ function showView(message) {
   setText($("stable"), m.stable ? "yes" : "NO");
   showCompare(message);
   const s = message.step, lc = message.locus;
-  if ($("locus").hidden !== !lc) $("locus").hidden = !lc;
-  setText($("locus-title"), lc ? "Root locus in k1 (× open-loop poles, ○ zero, ● design)" : "Root locus: drawn for the PI only");
+  const delayText = lc.delay_s > 0 ? `, the loop's ${fmt(1e3 * lc.delay_s, 3)} ms delay exact` : "";
+  setText($("locus-title"), message.controller.kind === "PIDController"
+    ? `Root locus in k1 = ki, kp : ki : kd and tf held (× open-loop poles, ○ zeros, ● design${delayText})`
+    : `Root locus in k1, z held (× open-loop poles, ○ zero, ● design${delayText})`);
   fillRows($("checks").tBodies[0], message.checks.map((c) => [c.name, signed(c.required), signed(c.value),
     [c.passed ? "pass" : "FAIL", c.passed ? "pass" : "fail"]]));
   showMetrics($("metrics"), s.metrics);
@@ -279,26 +416,27 @@ function showView(message) {
     b.w.map(() => gmBound)]);
   phasePlot.setData([b.w, b.phase_deg, b.w.map(() => -180), b.w.map(() => pmAt)]);
   stepPlot.setData([s.t, s.y, s.r, s.u]);
+  for (const plot of [magPlot, phasePlot, stepPlot]) keepZoom(plot);
   xyPlot($("nyquist"), [
     UNIT_CIRCLE,
     { x: message.nyquist.re, y: message.nyquist.im, color: "#1f5eff", width: 2 },
     { x: message.nyquist.re, y: message.nyquist.im.map((v) => (v === null ? null : -v)), color: "#84adff", width: 1 },
     { x: [-1], y: [0], color: "#b42318", points: "x" },
   ], { limits: [-2.5, 1.5, -2.2, 2.2], equal: true, xlabel: "Re L" });
-  if (lc) xyPlot($("locus"), [
-    { x: lc.re[0], y: lc.im[0], color: "#84adff", points: "dot", radius: 1.5 },
-    { x: lc.re[1], y: lc.im[1], color: "#84adff", points: "dot", radius: 1.5 },
-    { x: lc.open_loop_poles, y: lc.open_loop_poles.map(() => 0), color: "#1d2433", points: "x" },
-    { x: lc.open_loop_zeros, y: lc.open_loop_zeros.map(() => 0), color: "#1d2433", points: "dot", radius: 5, hollow: true },
-    { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 4 },
-  ], { xlabel: "Re s" });
+  xyPlot($("locus"), [
+    ...lc.re.map((re, i) => ({ x: re, y: lc.im[i], color: "#84adff", points: "dot", radius: 1.5 })),
+    { x: lc.open_loop_poles, y: lc.open_loop_poles_im, color: "#1d2433", points: "x" },
+    { x: lc.open_loop_zeros, y: lc.open_loop_zeros_im, color: "#1d2433", points: "dot", radius: 5, hollow: true },
+    { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 5 },
+  ], { xlabel: "Re s", limits: locusGrab ? locusGrab.limits : undefined });
   window.studio.stats.views += 1;
 }
 
 const api = connect("designer", {
   hello(message) {
     $("plant").textContent = `${message.plant.url} · ±${message.plant.voltage_limit_v} V`;
-    setController(message.design.k1, message.design.z);
+    showModelEntry(message.model);
+    if (message.design.k1 !== null) setController(message.design.k1, message.design.z);
     setKind(message.design.kind, message.design.kd, message.design.tf);
     setSpecs(message.design.specs);
     requestView();
@@ -317,13 +455,22 @@ const api = connect("designer", {
   optimised(message) {
     window.studio.optimised = message;
     window.studio.settled = message.feasible;  // its view, which follows, enters the history
+    $("optimise").disabled = false;
+    const c = message.controller;
+    const gains = !c ? "" : c.kind === "PIDController"
+      ? `PID kp = ${fmt(c.kp)}, ki = ${fmt(c.ki)}, kd = ${fmt(c.kd)}, tf = ${fmt(c.tf)}`
+      : `PI k1 = ${fmt(c.k1)}, z = ${fmt(c.z)}`;
     $("optimised").replaceChildren(...(message.feasible
-      ? [`optimum: k1 = ${fmt(message.controller.k1)}, z = ${fmt(message.controller.z)}; binding: `,
-        span(message.binding.join(", ") || "none", "big-inline")]
-      : [span("infeasible", "fail"), `: conflict ${message.conflicting.join(" + ")}. ${message.message}`]));
+      ? [`optimum: ${gains}; binding: `, span(message.binding.join(", ") || "none", "big-inline"),
+        ...(message.over_pi ? [document.createElement("br"), message.over_pi] : [])]
+      : [span(message.conflicting.length ? "infeasible" : "not applied", "fail"),
+        message.conflicting.length ? `: conflict ${message.conflicting.join(" + ")}. ${message.message}` : `: ${message.message}`]));
   },
-  model() { requestView(); },
-  error(message) { if (message.request === "view" && inFlight) answered(inFlight.id); },
+  model(message) { showModelEntry(message.model); requestView(); },
+  error(message) {
+    if (message.request === "view" && inFlight) answered(inFlight.id);
+    if (message.request === "optimise") { $("optimise").disabled = false; $("optimised").textContent = ""; }
+  },
 });
 window.studio.api = api;
 
@@ -348,9 +495,18 @@ $("pin").addEventListener("click", () => {
 document.querySelectorAll("[id^=spec-]").forEach((el) => el.addEventListener("change", () => {
   $("optimised").textContent = ""; requestView();
 }));
-$("optimise").addEventListener("click", () => { $("optimised").textContent = "optimising…"; api.send({ type: "optimise", specs: specs(), objective: $("objective").value }); });
+// Optimise runs on the server beside the views (a PID's takes seconds): the page stays
+// live, and the button waits for the answer.
+$("optimise").addEventListener("click", () => {
+  $("optimise").disabled = true;
+  $("optimised").textContent = "optimising…";
+  const request = { type: "optimise", specs: specs(), objective: $("objective").value, kind: controllerFields().kind };
+  afterView(() => api.send(request));
+});
 $("to-bench").addEventListener("click", () => { window.studio.goBench = true; api.send({ type: "to_bench" }); });
 $("load-btn").addEventListener("click", () => $("load").click());
+$("use-model").addEventListener("click", () => api.send({ type: "set_model",
+  k0: Number($("model-k0").value), a: Number($("model-a").value), delay_s: Number($("model-delay").value) }));
 $("load").addEventListener("change", async () => {
   const file = $("load").files[0];
   if (!file) return;
