@@ -116,7 +116,12 @@ def common_options(*, nested: bool = False) -> OneLineParser:
 
 
 def build_parser(selected: str | None = None) -> OneLineParser:
-    """Return the parser; only the ``selected`` subcommand's arguments are configured."""
+    """Return the parser; only the ``selected`` subcommand's arguments are configured.
+
+    With a command selected, the other commands get no subparser at all: the parse only
+    enters the selected one, and building fifteen parsers (each translating its help
+    strings through gettext) was a third of a cold ``design``'s own time.
+    """
     parser = OneLineParser(
         prog="motorloop",
         description="Design engine for DC-motor speed control: derive, identify, design, "
@@ -126,6 +131,8 @@ def build_parser(selected: str | None = None) -> OneLineParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name, (module, help_text) in COMMANDS.items():
+        if selected is not None and name != selected:
+            continue
         child = sub.add_parser(
             name, help=help_text, description=help_text, parents=[common_options()]
         )

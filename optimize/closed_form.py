@@ -93,10 +93,13 @@ def _ns(x) -> SimpleNamespace:  # noqa: ANN001
     return _SCALAR if isinstance(x, float) else _vector()
 
 
-def _phase_zero(x, phi, t):  # noqa: ANN001, ANN202
-    """Return the upper bound on zeta of a phase requirement: inf if none, 0 if unmeetable."""
+def _phase_zero(x, phi, t, m=None):  # noqa: ANN001, ANN202
+    """Return the upper bound on zeta of a phase requirement: inf if none, 0 if unmeetable.
+
+    ``m`` is the math of ``x`` (default :func:`_ns`), or :func:`_shared_atan`'s.
+    """
     compiled = _formulas()
-    m = _ns(x)
+    m = m or _ns(x)
     theta = phi - m.pi / 2 + m.atan(x) + x * t
     zeta = compiled.pi_cf_zero_at_phase(x, phi, t, m=m)
     return m.where(theta <= 0.0, m.inf, m.where(theta >= m.pi / 2, 0.0, zeta))
@@ -116,8 +119,8 @@ def _hf_bounds(x, eps, h):  # noqa: ANN001, ANN202
 def _curves(x, q):  # noqa: ANN001, ANN202
     """Return (uppers, lowers) on zeta at x: [pm, delay, hf], [hf, z_min]."""
     hf_up, hf_lo = _hf_bounds(x, q["eps"], q["h"])
-    uppers = [_phase_zero(x, q["phi"], q["t_pm"]), _phase_zero(x, 0.0, q["t_stab"]), hf_up]
-    return uppers, [hf_lo, q["zeta_min"]]
+    pm, delay = _phase_bounds(x, q)
+    return [pm, delay, hf_up], [hf_lo, q["zeta_min"]]
 
 
 def _log_gain(x, q):  # noqa: ANN001, ANN202
@@ -141,7 +144,23 @@ def _hf_slack(x, zeta, q):  # noqa: ANN001, ANN202
 
 
 def _phase_bounds(x, q):  # noqa: ANN001, ANN202
-    return _phase_zero(x, q["phi"], q["t_pm"]), _phase_zero(x, 0.0, q["t_stab"])
+    """Return the PM and the delay spec's upper bounds on zeta at ``x``."""
+    m = _shared_atan(x)
+    return _phase_zero(x, q["phi"], q["t_pm"], m), _phase_zero(x, 0.0, q["t_stab"], m)
+
+
+def _shared_atan(x) -> SimpleNamespace:  # noqa: ANN001
+    """Return the math of ``x`` with atan(x) computed once for an array ``x``.
+
+    Both phase bounds, and the derivation's zero formula inside each, take atan of the
+    same crossovers: four passes of the slowest ufunc over the search grid become one,
+    and every other argument still goes to arctan (the same values, to the bit).
+    """
+    m = _ns(x)
+    if m is _SCALAR:
+        return m
+    at = np.arctan(x)
+    return SimpleNamespace(**{**vars(m), "atan": lambda v: at if v is x else np.arctan(v)})
 
 
 def _phase_bound(which: int, x, q):  # noqa: ANN001, ANN202
@@ -224,20 +243,24 @@ def _roots(points, q):  # noqa: ANN001, ANN202
     stacked = np.stack(points)
     relevant = _relevant(stacked, q)
     for k, residual in enumerate(_RESIDUALS):
-        if not relevant[k].any():
+        # only the designs where this equation can decide are evaluated (element-wise
+        # the same numbers as over all of them)
+        cols = np.flatnonzero(relevant[k])
+        if not cols.size:
             continue
+        qk = {key: val[cols] for key, val in q.items()}
+        pts = stacked[:, cols]
         with np.errstate(all="ignore"):
-            values = residual(stacked, q) + np.zeros_like(stacked)
+            values = residual(pts, qk) + np.zeros_like(pts)
             ok = np.isfinite(values[:-1]) & np.isfinite(values[1:]) & (values[:-1] * values[1:] < 0)
-        ok &= relevant[k]
         for j in range(len(points) - 1):
-            idx = np.flatnonzero(ok[j])
-            if idx.size and residual is _kink:  # the derivation's explicit crossing
-                out[j, k, idx] = _kink_crossover(q)[idx]
-            elif idx.size:
-                out[j, k, idx] = _illinois(
-                    residual, points[j][idx], points[j + 1][idx], values[j, idx],
-                    values[j + 1, idx], {key: val[idx] for key, val in q.items()},
+            sel = np.flatnonzero(ok[j])
+            if sel.size and residual is _kink:  # the derivation's explicit crossing
+                out[j, k, cols[sel]] = _kink_crossover(qk)[sel]
+            elif sel.size:
+                out[j, k, cols[sel]] = _illinois(
+                    residual, pts[j, sel], pts[j + 1, sel], values[j, sel], values[j + 1, sel],
+                    {key: val[sel] for key, val in qk.items()},
                 )  # fmt: skip
     return out
 
@@ -255,7 +278,12 @@ def _relevant(stacked, q):  # noqa: ANN001, ANN202
 
 
 def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
-    """Bracketed root of ``residual`` in log x (Illinois), converged rows dropped."""
+    """Bracketed root of ``residual`` in log x (Illinois), converged rows dropped.
+
+    The brackets' ends are finite, so a secant step that is nan or infinite fails the
+    inside test and bisects. Rows leave the arrays only in an iteration where some
+    finish (most iterations of the slow tail finish none).
+    """
     x0, x1 = np.log(lo), np.log(hi)
     result = np.exp(x1)
     active = np.arange(lo.size)
@@ -264,19 +292,22 @@ def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
     with np.errstate(all="ignore"):
         for _ in range(60):
             x = x1 - g1 * (x1 - x0) / (g1 - g0)
-            bad = ~(np.isfinite(x) & (x > np.minimum(x0, x1)) & (x < np.maximum(x0, x1)))
-            x = np.where(bad, 0.5 * (x0 + x1), x)
+            x = np.where((x > np.minimum(x0, x1)) & (x < np.maximum(x0, x1)), x, 0.5 * (x0 + x1))
             g = residual(np.exp(x), qa)
             same = np.sign(g) == np.sign(g1)
             x0, g0 = np.where(same, x0, x1), np.where(same, 0.5 * g0, g1)
             x1, g1 = x, g
-            done = (np.abs(x - previous) <= 1e-14 * np.maximum(1.0, np.abs(x))) | (g == 0)
-            done |= np.abs(x1 - x0) <= 4e-16 * np.maximum(1.0, np.abs(x1))
+            scale = np.maximum(1.0, np.abs(x))
+            done = (np.abs(x - previous) <= 1e-14 * scale) | (g == 0)
+            done |= np.abs(x1 - x0) <= 4e-16 * scale
             lost = ~np.isfinite(g)  # a sign change through a pole or a gap, not a root
+            stop = done | lost
+            if not stop.any():
+                previous = x
+                continue
             result[active[done]] = np.exp(x[done])
             result[active[lost]] = np.nan
-            done |= lost
-            keep = ~done
+            keep = ~stop
             if not keep.any():
                 break
             active, x0, x1, g0, g1, previous = (v[keep] for v in (active, x0, x1, g0, g1, x))
@@ -344,17 +375,14 @@ def _optimum(p: np.ndarray, log_zeta_min: np.ndarray, margins: bool) -> ClosedFo
     x_hf = np.sqrt(2 * big_e / (1 + np.sqrt(1 + 4 * big_e)))
     x_hf = np.maximum(x_hf, np.sqrt(np.maximum(q["eps"] ** 2 * (q["h"] ** 2 + 1) - 1, 0.0)))
     x_top = 1.01 * np.minimum(np.pi / delay, x_hf)
-    grid = x_top[:, None] * _unit_grid()[None, :]
-    qg = {key: np.asarray(val)[:, None] for key, val in q.items()}
-    gain, _ = _log_gain(grid, qg)
-    j = np.argmax(gain, axis=1)
-    rows = np.arange(n)
-    inside = (j > 0) & (j < _N_GRID - 1) & np.isfinite(gain[rows, j])
+    j, peak = _grid_search(x_top, q)
+    inside = (j > 0) & (j < _N_GRID - 1) & np.isfinite(peak)
     jj = np.clip(j, 1, _N_GRID - 2)
+    unit = _unit_grid()
     if np.any(q["t_pm"] > 0):  # a finite GM: screen it at the grid's best point
-        best_gain, best_zeta = _log_gain(grid[rows, j], q)
+        best_gain, best_zeta = _log_gain(x_top * unit[j], q)
         inside &= gm_holds(best_gain, np.log(best_zeta), q)
-    lo, mid, hi = grid[rows, jj - 1], grid[rows, jj], grid[rows, jj + 1]
+    lo, mid, hi = x_top * unit[jj - 1], x_top * unit[jj], x_top * unit[jj + 1]
     if n == 1 and inside[0]:
         one = {key: float(val[0]) for key, val in q.items()}
         point = _best_one(float(lo[0]), float(mid[0]), float(hi[0]), one)
@@ -365,13 +393,45 @@ def _optimum(p: np.ndarray, log_zeta_min: np.ndarray, margins: bool) -> ClosedFo
         sub = {key: val[idx] for key, val in q.items()}
         roots = _roots([lo[idx], mid[idx], hi[idx]], sub).reshape(-1, idx.size)
         xs = np.concatenate([mid[None, idx], roots], axis=0)
-        values, tops = _log_gain(xs, sub)
-        values = np.where(np.isfinite(xs), values, -np.inf)
+        values, tops = _candidate_gains(xs, sub)
         best = np.argmax(values, axis=0)
         cols = np.arange(idx.size)
         x_best[idx], log_kappa[idx] = xs[best, cols], values[best, cols]
         log_zeta[idx] = np.log(tops[best, cols])
     return certify(log_kappa, log_zeta, x_best, q, inside, margins=margins)
+
+
+#: Designs per block of the grid search: a block's arrays (41 points a design) stay
+#: below the allocator's mmap threshold (128 kB), so they are reused from the heap rather
+#: than page-faulted in afresh for every one of the ~40 temporaries (which cost more than
+#: the arithmetic at 1e5 points).
+_GRID_BLOCK = 256
+
+
+def _grid_search(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Return each design's best grid index over x_top * unit grid, and the log gain there."""
+    n, unit = x_top.size, _unit_grid()[None, :]
+    j, peak = np.empty(n, dtype=np.intp), np.empty(n)
+    for lo in range(0, n, _GRID_BLOCK):
+        block = slice(lo, lo + _GRID_BLOCK)
+        grid = x_top[block, None] * unit
+        gain, _ = _log_gain(grid, {key: np.asarray(val)[block, None] for key, val in q.items()})
+        j[block] = np.argmax(gain, axis=1)
+        peak[block] = gain[np.arange(grid.shape[0]), j[block]]
+    return j, peak
+
+
+def _candidate_gains(xs: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_log_gain` at the finite candidates ``xs`` (one column per design), -inf elsewhere.
+
+    Most equations have no root in a design's bracket (nan): only the roots found and the
+    grid's best point (row 0, always finite) are evaluated, element by element as before.
+    """
+    at = np.nonzero(np.isfinite(xs))
+    values = np.full(xs.shape, -np.inf)
+    tops = np.full(xs.shape, np.nan)
+    values[at], tops[at] = _log_gain(xs[at], {key: val[at[1]] for key, val in q.items()})
+    return values, tops
 
 
 @functools.cache

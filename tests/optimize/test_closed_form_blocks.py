@@ -1,0 +1,85 @@
+"""The vectorised closed form's answer for a design does not depend on its batch.
+
+The search evaluates its grid in blocks of designs, the root finds only over the designs
+an equation can decide, and the candidates only where a root was found: each is a way of
+evaluating the same element-wise arithmetic, so a design's answer must be the same to
+the bit whatever designs share its batch, in whatever order, and whatever the block size.
+"""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+from motorloop.model import FirstOrderPlant
+from motorloop.optimize import closed_form
+from motorloop.optimize.batch import _columns
+from motorloop.optimize.closed_form import (
+    _candidate_gains,
+    _log_gain,
+    _params,
+    _phase_bounds,
+    _phase_zero,
+    closed_form_optimum,
+)
+from motorloop.optimize.design import encode_design
+from motorloop.specs import Specs
+
+OPTIONS = {"safety": 0.01, "z_min_rad_s": None, "target_crossover_rad_s": None}
+
+
+def _problem(n: int, specs: Specs, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    dead = np.where(rng.random(n) < 0.5, 0.0, 10 ** rng.uniform(-4, -2, n))
+    plants = [
+        FirstOrderPlant(float(k0), float(a), float(d))
+        for k0, a, d in zip(
+            10 ** rng.uniform(-1, 2, n), 10 ** rng.uniform(0, 2.5, n), dead, strict=True
+        )
+    ]
+    enc = encode_design(plants[:1], specs, "ki", **OPTIONS)
+    cols = _columns(enc, plants, specs, OPTIONS)
+    return cols["p"], cols["lbx"][1]
+
+
+def _answer(p: np.ndarray, log_zeta_min: np.ndarray) -> tuple[np.ndarray, ...]:
+    cf = closed_form_optimum(p, log_zeta_min)
+    return cf.log_kappa, cf.log_zeta, cf.certified, cf.active, cf.multipliers
+
+
+@pytest.mark.parametrize("semantics", ["lab", "robust"])
+def test_a_design_gets_the_same_bits_in_any_batch(semantics, monkeypatch):
+    p, zmin = _problem(700, Specs(semantics=semantics), seed=len(semantics))
+    whole = _answer(p, zmin)
+    assert whole[2].sum() > 100  # the closed form answers most of them
+    order = np.random.default_rng(1).permutation(p.shape[1])[:300]
+    for ours, theirs in zip(_answer(p[:, order], zmin[order]), whole, strict=True):
+        assert_array_equal(ours, theirs[..., order])
+    for block in (1, 7, 10**6):
+        monkeypatch.setattr(closed_form, "_GRID_BLOCK", block)
+        for ours, theirs in zip(_answer(p, zmin), whole, strict=True):
+            assert_array_equal(ours, theirs)
+
+
+def test_the_shared_arctan_gives_the_phase_bounds_bit_for_bit():
+    p, zmin = _problem(50, Specs(semantics="robust"), seed=3)
+    q = {key: val[:, None] for key, val in _params(p, np.exp(zmin)).items()}
+    x = np.geomspace(1e-4, 3.0, 41)[None, :] * np.ones((50, 1))
+    with np.errstate(all="ignore"):
+        pm, delay = _phase_bounds(x, q)
+        assert_array_equal(pm, _phase_zero(x, q["phi"], q["t_pm"]))
+        assert_array_equal(delay, _phase_zero(x, 0.0, q["t_stab"]))
+
+
+def test_the_candidates_are_evaluated_as_over_the_whole_array():
+    p, zmin = _problem(40, Specs(), seed=4)
+    q = _params(p, np.exp(zmin))
+    rng = np.random.default_rng(5)
+    xs = 10 ** rng.uniform(-3, 0.5, (9, 40))
+    xs[rng.random(xs.shape) < 0.6] = np.nan
+    xs[0] = 0.3
+    with np.errstate(all="ignore"):
+        values, tops = _candidate_gains(xs, q)
+        full, full_tops = _log_gain(xs, q)
+    finite = np.isfinite(xs)
+    assert_array_equal(values, np.where(finite, full, -np.inf))
+    assert_array_equal(tops[finite], full_tops[finite])
