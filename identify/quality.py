@@ -82,7 +82,7 @@ def _rail(y: np.ndarray) -> float:
 def _edge_fraction(y: np.ndarray) -> float:
     if y.size == 0:
         return 0.0
-    return max(np.count_nonzero(y == np.max(y)), np.count_nonzero(y == np.min(y))) / y.size
+    return max(np.count_nonzero(y == y.max()), np.count_nonzero(y == y.min())) / y.size
 
 
 def _quantum(levels: np.ndarray) -> float:

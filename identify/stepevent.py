@@ -74,6 +74,19 @@ def _noise(u: np.ndarray) -> float:
     return median(np.abs(np.diff(probe))) if u.size > 2 else 0.0
 
 
+def _noise_bound(u: np.ndarray) -> float:
+    """Return an upper bound on :func:`_noise` without its partition: twice the mean change.
+
+    At least half of the changes are at or above the upper median, so their sum is at
+    least half the count times it; the factor above 2 covers the sum's rounding. A step
+    that clears ten times the bound clears ten times the median too.
+    """
+    if u.size <= 2:
+        return 0.0
+    probe = u[: min(u.size, 20_000)]
+    return 2.000001 * float(np.abs(np.diff(probe)).sum()) / (probe.size - 1)
+
+
 def sample_noise(x: np.ndarray) -> float:
     """Noise sigma of a channel from its successive differences, robust to steps and rises.
 
@@ -157,7 +170,8 @@ def find_step(
         )
     first = float(u[0])
     jump = max(top - first, first - bottom)
-    if jump <= max(10 * _noise(u), 1e-9 * (scale or 1.0)):
+    floor = 1e-9 * (scale or 1.0)
+    if jump <= max(10 * _noise_bound(u), floor) and jump <= max(10 * _noise(u), floor):
         raise DataError(
             f"{src}: no step in the input (it varies by {jump:g} V only); check the --input column"
         )

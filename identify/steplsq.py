@@ -313,10 +313,9 @@ def _rescaled_normal(full: Matrix, names: tuple[str, ...], unit: float) -> np.nd
     """
     if unit == 1.0:
         return np.array(full)
-    carry = [unit if n in ("a", "theta") else 1.0 for n in names]
-    return np.array(
-        [[v * (carry[i] * carry[j]) for j, v in enumerate(row)] for i, row in enumerate(full)]
-    )
+    # powers of two: every product is exact, in any order
+    carry = np.array([unit if n in ("a", "theta") else 1.0 for n in names])
+    return np.array(full) * np.multiply.outer(carry, carry)
 
 
 def _solve_scaled(
