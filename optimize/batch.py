@@ -138,7 +138,9 @@ def design_many(
     plants = tuple(plants)
     if not plants:
         raise DataError("design_many needs at least one plant")
-    cols = _columns(encode_design(plants[:1], specs, objective, **options), plants, specs, options)
+    k0, a, delay = _plant_arrays(plants)
+    enc0 = encode_design(plants[:1], specs, objective, **options)
+    cols = _columns(enc0, plants, specs, options, (a, delay))
     n = len(plants)
     x = np.full((2, n), np.nan)
     status, iters = ["Solve_Succeeded"] * n, np.full(n, -1)
@@ -148,16 +150,18 @@ def design_many(
     iters[done] = 0
     for i, name in zip(done.tolist(), names, strict=True):
         binding[i], method[i] = name, CLOSED_FORM
-    rest = [i for i in range(n) if method[i] == NLP]
+    left = np.ones(n, bool)
+    left[done] = False
+    rest = np.flatnonzero(left).tolist()
     if rest:
         sub = {key: value[:, rest] for key, value in cols.items()}
         found = _nlp_rows([plants[i] for i in rest], specs, objective, options, sub)
         for j, i in enumerate(rest):
             x[:, i], status[i], iters[i], binding[i] = found[0][:, j], *(f[j] for f in found[1:])
-    a = np.array([p.a for p in plants])
-    k0 = np.array([p.k0 for p in plants])
     k1, z = np.exp(x[0]) * a / k0, np.exp(x[1]) * a
-    out = _assemble(plants, specs, Objective(objective), k1, z, status, iters, binding, safety)
+    out = _assemble(
+        plants, (k0, a, delay), specs, Objective(objective), k1, z, status, iters, binding, safety
+    )
     return replace(out, method=tuple(method))
 
 
@@ -202,16 +206,31 @@ _NUDGE = 1e-3
 _CHECK_TOL = 1e-7
 
 
+def _plant_arrays(plants: Sequence[FirstOrderPlant]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the plants' k0, a and delay_s as arrays (one pass over the plants)."""
+    n = len(plants)
+    flat = np.fromiter((v for p in plants for v in (p.k0, p.a, p.delay_s)), float, 3 * n)
+    k0, a, delay = flat.reshape(n, 3).T
+    return k0.copy(), a.copy(), delay.copy()
+
+
 def _columns(
-    enc0: Any, plants: Sequence[FirstOrderPlant], specs: Specs, options: DesignOptions
+    enc0: Any,
+    plants: Sequence[FirstOrderPlant],
+    specs: Specs,
+    options: DesignOptions,
+    arrays: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict:
-    """Parameters and bounds of every plant as columns (one plant per column)."""
+    """Parameters and bounds of every plant as columns (one plant per column).
+
+    ``arrays`` are the plants' a and delay_s when the caller has them already.
+    """
     from motorloop.optimize.encode import plant_rows
 
     n = len(plants)
     tight = specs.tightened(options["safety"])
-    a = np.array([p.a for p in plants])
-    rows = plant_rows(a, np.array([p.delay_s for p in plants]), specs, tight)
+    a, delay = arrays if arrays is not None else _plant_arrays(plants)[1:]
+    rows = plant_rows(a, delay, specs, tight)
     glob = np.repeat(enc0.p[:N_GLOBAL_PARAMS, None], n, axis=1)
     lbx = np.repeat(enc0.lbx[:, None], n, axis=1)
     if options["z_min_rad_s"] is not None:
@@ -307,8 +326,10 @@ def _infeasible_status(enc: Any, specs: Specs) -> str:
     return "infeasible"  # pragma: no cover
 
 
-def _assemble(plants, specs, objective, k1, z, status, iters, binding, safety) -> BatchDesign:  # noqa: ANN001
-    k0, a, theta = (np.array([getattr(p, f) for p in plants]) for f in ("k0", "a", "delay_s"))
+def _assemble(
+    plants, arrays, specs, objective, k1, z, status, iters, binding, safety
+) -> BatchDesign:  # noqa: ANN001, E501
+    k0, a, theta = arrays
     with np.errstate(all="ignore"):  # a failed design's k1 is NaN: its figures are NaN
         f = loop_figure_arrays(k0, a, k1, z, theta, specs, samples=256)
     status, binding = list(status), list(binding)

@@ -131,8 +131,26 @@ def _log_gain(x, q):  # noqa: ANN001, ANN202
     top = m.minimum(m.minimum(m.minimum(uppers[0], uppers[1]), uppers[2]), _ZETA_CAP)
     bottom = m.maximum(lowers[0], lowers[1])
     gain = m.log(compiled.pi_cf_gain_at_crossover(x, top, m=m))
-    ok = (top > 0) & (m.log(top) >= m.log(m.maximum(bottom, 1e-300)) - 1e-12)
+    floor = m.maximum(bottom, 1e-300)
+    if m is _SCALAR:
+        ok = (top > 0) & (m.log(top) >= m.log(floor) - 1e-12)
+    else:
+        ok = (top > 0) & _log_at_least(top, floor)
     return m.where(ok & m.isfinite(gain), gain, -m.inf), top
+
+
+def _log_at_least(top: np.ndarray, floor: np.ndarray) -> np.ndarray:
+    """Return log(top) >= log(floor) - 1e-12, the logs taken only where it is in doubt.
+
+    ``floor`` is positive (or nan). At or above it the answer is yes, below
+    floor (1 - 1e-9) no (the log's rounding is far below 1e-12 there); in between, and
+    only there, the logs decide as they always did.
+    """
+    ok = top >= floor
+    near = ~ok & (top >= floor * (1.0 - 1e-9))
+    if near.any():
+        ok[near] = np.log(top[near]) >= np.log(floor[near]) - 1e-12
+    return ok
 
 
 def _hf_slack(x, zeta, q):  # noqa: ANN001, ANN202
@@ -241,7 +259,8 @@ def _roots(points, q):  # noqa: ANN001, ANN202
     n = points[0].size
     out = np.full((len(points) - 1, len(_RESIDUALS), n), np.nan)
     stacked = np.stack(points)
-    relevant = _relevant(stacked, q)
+    uppers, _ = _curves(stacked, q)
+    relevant = _relevant(uppers)
     for k, residual in enumerate(_RESIDUALS):
         # only the designs where this equation can decide are evaluated (element-wise
         # the same numbers as over all of them)
@@ -251,7 +270,7 @@ def _roots(points, q):  # noqa: ANN001, ANN202
         qk = {key: val[cols] for key, val in q.items()}
         pts = stacked[:, cols]
         with np.errstate(all="ignore"):
-            values = residual(pts, qk) + np.zeros_like(pts)
+            values = _at_points(k, pts, qk, [u[:, cols] for u in uppers[:2]]) + np.zeros_like(pts)
             ok = np.isfinite(values[:-1]) & np.isfinite(values[1:]) & (values[:-1] * values[1:] < 0)
         for j in range(len(points) - 1):
             sel = np.flatnonzero(ok[j])
@@ -265,13 +284,34 @@ def _roots(points, q):  # noqa: ANN001, ANN202
     return out
 
 
-def _relevant(stacked, q):  # noqa: ANN001, ANN202
+#: How each residual follows from the phase bounds (pm, delay) at the same points:
+#: the kink from both, the HF barrier or the zero's bound met along one; None: evaluate it.
+_FROM_BOUNDS = (("kink", 0), ("hf", 0), ("hf", 1), ("zero", 0), ("zero", 1), None, None, None)
+
+
+def _at_points(k: int, x: np.ndarray, q: dict, bounds: list[np.ndarray]) -> np.ndarray:
+    """Residual ``k`` at the bracket points ``x``, reusing the phase bounds found there.
+
+    The same arithmetic as ``_RESIDUALS[k](x, q)``, which would evaluate the bounds again.
+    """
+    how = _FROM_BOUNDS[k]
+    if how is None:
+        return _RESIDUALS[k](x, q)
+    kind, which = how
+    if kind == "kink":
+        return np.log(bounds[0]) - np.log(bounds[1])
+    if kind == "hf":
+        return _hf_slack(x, bounds[which], q)
+    return np.log(bounds[which]) - np.log(q["zeta_min"])
+
+
+def _relevant(uppers):  # noqa: ANN001, ANN202
     """Per residual kind, the rows where the bounds it involves decide the design nearby.
 
-    The design at x follows the smallest upper bound; an equation along a bound that is
-    not the smallest at any of the bracket's points cannot give the optimum there.
+    ``uppers`` are the [pm, delay, hf] upper bounds at the bracket's points. The design
+    at x follows the smallest upper bound; an equation along a bound that is not the
+    smallest at any of the bracket's points cannot give the optimum there.
     """
-    uppers, _ = _curves(stacked, q)
     which = np.argmin(np.stack(uppers), axis=0)  # 0 pm, 1 delay, 2 hf; per point and row
     on = [np.any(which == u, axis=0) for u in range(3)]
     return np.array([np.all([on[u] for u in bounds], axis=0) for bounds in _INVOLVES])

@@ -83,3 +83,18 @@ def test_the_candidates_are_evaluated_as_over_the_whole_array():
     finite = np.isfinite(xs)
     assert_array_equal(values, np.where(finite, full, -np.inf))
     assert_array_equal(tops[finite], full_tops[finite])
+
+
+def test_the_log_comparison_is_decided_as_the_logs_decide_it():
+    rng = np.random.default_rng(6)
+    floor = np.concatenate([10 ** rng.uniform(-300, 300, 4000), [1e-300, 1.0, np.nan, np.inf]])
+    floor = np.tile(floor, 9)
+    rel = np.repeat([0.0, -1e-16, 1e-16, -5e-13, -1e-12, -2e-12, -1e-9, -1e-6, 3.0], 4004)
+    top = floor * (1.0 + rel)
+    top[::97] = np.nextafter(floor[::97], 0.0)
+    top[::89] = 0.0
+    top[::83] = np.nan
+    top[::79] = 1e-310
+    with np.errstate(all="ignore"):
+        want = np.log(top) >= np.log(floor) - 1e-12
+    assert_array_equal(closed_form._log_at_least(top, floor), want)
