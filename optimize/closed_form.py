@@ -146,6 +146,8 @@ def _log_at_least(top: np.ndarray, floor: np.ndarray) -> np.ndarray:
     floor (1 - 1e-9) no (the log's rounding is far below 1e-12 there); in between, and
     only there, the logs decide as they always did.
     """
+    if top.size < 4096:  # a design or a few: two logs cost less than the test
+        return np.log(top) >= np.log(floor) - 1e-12
     ok = top >= floor
     near = ~ok & (top >= floor * (1.0 - 1e-9))
     if near.any():
@@ -175,7 +177,7 @@ def _shared_atan(x) -> SimpleNamespace:  # noqa: ANN001
     and every other argument still goes to arctan (the same values, to the bit).
     """
     m = _ns(x)
-    if m is _SCALAR:
+    if m is _SCALAR or x.size < 4096:  # one design's grid: not worth a namespace
         return m
     at = np.arctan(x)
     return SimpleNamespace(**{**vars(m), "atan": lambda v: at if v is x else np.arctan(v)})

@@ -61,9 +61,9 @@ def test_a_design_gets_the_same_bits_in_any_batch(semantics, monkeypatch):
 
 
 def test_the_shared_arctan_gives_the_phase_bounds_bit_for_bit():
-    p, zmin = _problem(50, Specs(semantics="robust"), seed=3)
+    p, zmin = _problem(200, Specs(semantics="robust"), seed=3)  # 8 200 points: shared
     q = {key: val[:, None] for key, val in _params(p, np.exp(zmin)).items()}
-    x = np.geomspace(1e-4, 3.0, 41)[None, :] * np.ones((50, 1))
+    x = np.geomspace(1e-4, 3.0, 41)[None, :] * np.ones((200, 1))
     with np.errstate(all="ignore"):
         pm, delay = _phase_bounds(x, q)
         assert_array_equal(pm, _phase_zero(x, q["phi"], q["t_pm"]))
