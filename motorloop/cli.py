@@ -17,7 +17,6 @@ import argparse
 import importlib
 import json
 import sys
-import traceback
 import warnings
 from collections.abc import Sequence
 from typing import Any, NoReturn
@@ -200,6 +199,8 @@ def _run(args: argparse.Namespace, debug: bool) -> int:
 
 def _bad_input(command: str, message: str, debug: bool) -> int:
     if debug:
+        import traceback
+
         traceback.print_exc()
     sys.stderr.write(f"motorloop {command}: error: {' '.join(message.split())}\n")
     return EXIT_BAD_INPUT
@@ -207,6 +208,8 @@ def _bad_input(command: str, message: str, debug: bool) -> int:
 
 def _failed_check(command: str, message: str, debug: bool) -> int:
     if debug:
+        import traceback
+
         traceback.print_exc()
     sys.stderr.write(f"motorloop {command}: failed: {' '.join(message.split())}\n")
     return EXIT_FAILED_CHECK

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import MISSING, fields
 from pathlib import Path
@@ -203,6 +202,8 @@ def dumps_toml(obj: Any) -> str:
 
 def loads_toml(cls: type[T], text: str, *, source: str = "TOML") -> T:
     """Parse TOML text into ``cls``."""
+    import tomllib  # here, not at the top: a cold command that reads no TOML skips it
+
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -225,6 +226,8 @@ def write_json(path: str | Path, document: Mapping[str, Any]) -> Path:
 
 def read_document(path: str | Path) -> dict[str, Any]:
     """Read a JSON or TOML file (by suffix) into a dict, with clear errors."""
+    import tomllib
+
     target = Path(path)
     try:
         text = target.read_text(encoding="utf-8")
