@@ -61,13 +61,15 @@ def _single() -> list[Figure]:
     theirs = _slsqp_design(PLANT, specs)
     # Warm: the previous design of a sweep (a plant 2 % off) seeds the solver.
     previous = design_pi(FirstOrderPlant(2.55, 5.1), specs).controller
+    # 15 interleaved rounds: a half-millisecond design's best of 5 was seen 2x off on a
+    # loaded machine (the same closed form timed 0.52 and 1.12 ms in one run)
     t_warm, t_base = paired_times_s(
         lambda: design_pi(PLANT, specs, warm_start=previous),
         lambda: _slsqp_design(PLANT, specs),
-        repeat=5,
+        repeat=15,
         number=3,
     )
-    t_full = best_time_s(lambda: design_pi(PLANT, specs), repeat=5, number=3)
+    t_full = best_time_s(lambda: design_pi(PLANT, specs), repeat=15, number=3)
     err_base = abs(theirs[0] - ours.k1) / ours.k1
     warm_err = abs(design_pi(PLANT, specs, warm_start=previous).k1 - ours.k1) / ours.k1
     return [
