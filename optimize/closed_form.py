@@ -123,11 +123,14 @@ def _curves(x, q):  # noqa: ANN001, ANN202
     return [pm, delay, hf_up], [hf_lo, q["zeta_min"]]
 
 
-def _log_gain(x, q):  # noqa: ANN001, ANN202
-    """Log kappa of the best design at crossover x (-inf where no zeta is feasible)."""
+def _log_gain(x, q, curves=None):  # noqa: ANN001, ANN202
+    """Log kappa of the best design at crossover x (-inf where no zeta is feasible).
+
+    ``curves`` are :func:`_curves` at ``x`` when the caller has them already.
+    """
     compiled = _formulas()
     m = _ns(x)
-    uppers, lowers = _curves(x, q)
+    uppers, lowers = curves if curves is not None else _curves(x, q)
     top = m.minimum(m.minimum(m.minimum(uppers[0], uppers[1]), uppers[2]), _ZETA_CAP)
     bottom = m.maximum(lowers[0], lowers[1])
     gain = m.log(compiled.pi_cf_gain_at_crossover(x, top, m=m))
@@ -454,13 +457,51 @@ def _grid_search(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
     """Return each design's best grid index over x_top * unit grid, and the log gain there."""
     n, unit = x_top.size, _unit_grid()[None, :]
     j, peak = np.empty(n, dtype=np.intp), np.empty(n)
+    shared = _shared_bounds(x_top, q)
     for lo in range(0, n, _GRID_BLOCK):
         block = slice(lo, lo + _GRID_BLOCK)
         grid = x_top[block, None] * unit
-        gain, _ = _log_gain(grid, {key: np.asarray(val)[block, None] for key, val in q.items()})
+        qb = {key: np.asarray(val)[block, None] for key, val in q.items()}
+        curves = None
+        if shared is not None:
+            group, (pm, hf_up, hf_lo) = shared[0][block], shared[1]
+            delay = _phase_zero(grid, 0.0, qb["t_stab"])
+            curves = [pm[group], delay, hf_up[group]], [hf_lo[group], qb["zeta_min"]]
+        gain, _ = _log_gain(grid, qb, curves)
         j[block] = np.argmax(gain, axis=1)
         peak[block] = gain[np.arange(grid.shape[0]), j[block]]
     return j, peak
+
+
+#: The inputs of the PM bound and the HF barrier on a design's grid (the delay spec's
+#: bound also reads t_stab, which differs from plant to plant).
+_SHARED_KEYS = ("phi", "t_pm", "eps", "h")
+
+
+def _shared_bounds(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, tuple] | None:
+    """Return the PM and HF bounds on the grid once per group of designs with equal inputs.
+
+    Delay-free plants under one spec set share them whenever their grids coincide (the
+    HF barrier, not pi/T_stab, ends the grid): each group's bounds are its first
+    member's, the same numbers (their inputs are equal to the bit). Returns (group of
+    each design, (pm, hf upper, hf lower) per group), or None where few designs share.
+    """
+    n = x_top.size
+    keys = [x_top, *(np.broadcast_to(np.asarray(q[k], dtype=float), (n,)) for k in _SHARED_KEYS)]
+    order = np.lexsort(keys)
+    bits = np.stack([k[order] for k in keys]).view(np.int64)  # -0.0 and 0.0 kept apart
+    first = np.ones(n, bool)
+    first[1:] = np.any(bits[:, 1:] != bits[:, :-1], axis=0)
+    if 2 * int(np.count_nonzero(first)) > n:
+        return None
+    group = np.empty(n, dtype=np.intp)
+    group[order] = np.cumsum(first) - 1
+    rep = order[first]
+    grid = x_top[rep, None] * _unit_grid()[None, :]
+    qr = {key: np.asarray(q[key])[rep, None] for key in _SHARED_KEYS}
+    pm = _phase_zero(grid, qr["phi"], qr["t_pm"])
+    hf_up, hf_lo = _hf_bounds(grid, qr["eps"], qr["h"])
+    return group, (pm, hf_up, hf_lo)
 
 
 def _candidate_gains(xs: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -27,9 +27,11 @@ from motorloop.specs import Specs
 OPTIONS = {"safety": 0.01, "z_min_rad_s": None, "target_crossover_rad_s": None}
 
 
-def _problem(n: int, specs: Specs, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def _problem(
+    n: int, specs: Specs, seed: int, delay_free: float = 0.5
+) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    dead = np.where(rng.random(n) < 0.5, 0.0, 10 ** rng.uniform(-4, -2, n))
+    dead = np.where(rng.random(n) < delay_free, 0.0, 10 ** rng.uniform(-4, -2, n))
     plants = [
         FirstOrderPlant(float(k0), float(a), float(d))
         for k0, a, d in zip(
@@ -98,3 +100,20 @@ def test_the_log_comparison_is_decided_as_the_logs_decide_it():
     with np.errstate(all="ignore"):
         want = np.log(top) >= np.log(floor) - 1e-12
     assert_array_equal(closed_form._log_at_least(top, floor), want)
+
+
+def test_designs_that_share_the_pm_and_hf_bounds_get_them_to_the_bit(monkeypatch):
+    # delay-free plants, one spec set: most grids end at the HF barrier and coincide
+    p, zmin = _problem(900, Specs(), seed=8, delay_free=1.0)
+    taken, share = [], closed_form._shared_bounds
+
+    def spy(*args):
+        taken.append(share(*args))
+        return taken[-1]
+
+    monkeypatch.setattr(closed_form, "_shared_bounds", spy)
+    shared = _answer(p, zmin)
+    assert taken[0] is not None and len(set(taken[0][0].tolist())) < 450  # groups formed
+    monkeypatch.setattr(closed_form, "_shared_bounds", lambda x_top, q: None)
+    for ours, theirs in zip(shared, _answer(p, zmin), strict=True):
+        assert_array_equal(ours, theirs)
