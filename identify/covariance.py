@@ -43,8 +43,9 @@ class FitContext:
     """The fitted pole, rad/s."""
     span_s: float
     """Duration of the data that carry information (after the step, or the whole record), s."""
-    sample_s: float
-    """Median sample interval, s."""
+    sample_interval: Callable[[], float]
+    """Return the median sample interval, s: called only to explain a refusal (a median
+    per fit costs more than the rest of the check on a short record)."""
 
 
 def _reason(ctx: FitContext) -> str:
@@ -54,10 +55,11 @@ def _reason(ctx: FitContext) -> str:
             f"the record is shorter than one time constant ({ctx.span_s:.3g} s of data, "
             f"1/a = {tc:.3g} s): record longer or fix a"
         )
-    if tc < ctx.sample_s:
+    sample_s = ctx.sample_interval()
+    if tc < sample_s:
         return (
             f"the time constant 1/a = {tc:.3g} s is shorter than the sample interval "
-            f"{ctx.sample_s:.3g} s: sample faster (or check the time unit)"
+            f"{sample_s:.3g} s: sample faster (or check the time unit)"
         )
     return (
         "the input does not excite the model enough to tell its parameters apart: use a "

@@ -314,7 +314,9 @@ def _solve(p: _Problem, a: float, theta: float, fit_theta: bool) -> tuple[_State
 
 def _context(record: Record, a: float) -> FitContext:
     t = record.time_s
-    return FitContext(record.provenance.source, a, float(t[-1] - t[0]), record.sample_time_s)
+    return FitContext(
+        record.provenance.source, a, float(t[-1] - t[0]), lambda: record.sample_time_s
+    )
 
 
 def fit_output_error(

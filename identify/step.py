@@ -275,12 +275,18 @@ def _core(
             f"a = {sol.a:.4g}; the data do not look like a first-order step response"
         )
     check_not_too_late(window, plan, plan.t0_s, sol.a, sol.theta)
-    # the median interval: an event log's first gaps are the widest
-    head = t[:1001]
-    sample_s = median(head[1:] - head[:-1])
-    ctx = FitContext(src, sol.a, float(t[-1] - event.time_s), sample_s)
+    ctx = FitContext(src, sol.a, float(t[-1] - event.time_s), functools.partial(_sample_s, t))
     cov = _covariance(sol, sol.ssr / max(dof, 1), event.amplitude_v, ctx)
     return sol, cov, dof
+
+
+def _sample_s(t: np.ndarray) -> float:
+    """Return the median of the first 1000 sample intervals, s.
+
+    Only those: an event log's first gaps are the widest.
+    """
+    head = t[:1001]
+    return median(head[1:] - head[:-1])
 
 
 def _planned(
