@@ -328,7 +328,7 @@ def _infeasible_status(enc: Any, specs: Specs) -> str:
 
 def _assemble(
     plants, arrays, specs, objective, k1, z, status, iters, binding, safety
-) -> BatchDesign:  # noqa: ANN001, E501
+) -> BatchDesign:  # noqa: ANN001
     k0, a, theta = arrays
     with np.errstate(all="ignore"):  # a failed design's k1 is NaN: its figures are NaN
         f = loop_figure_arrays(k0, a, k1, z, theta, specs, samples=256)

@@ -487,6 +487,8 @@ def _shared_bounds(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, tuple] | Non
     each design, (pm, hf upper, hf lower) per group), or None where few designs share.
     """
     n = x_top.size
+    if n < 64:  # one design or a few: grouping costs more than it could save
+        return None
     keys = [x_top, *(np.broadcast_to(np.asarray(q[k], dtype=float), (n,)) for k in _SHARED_KEYS)]
     order = np.lexsort(keys)
     bits = np.stack([k[order] for k in keys]).view(np.int64)  # -0.0 and 0.0 kept apart
