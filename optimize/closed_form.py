@@ -457,16 +457,12 @@ def _grid_search(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
     """Return each design's best grid index over x_top * unit grid, and the log gain there."""
     n, unit = x_top.size, _unit_grid()[None, :]
     j, peak = np.empty(n, dtype=np.intp), np.empty(n)
-    shared = _shared_bounds(x_top, q)
+    groups = _shared_groups(x_top, q)
     for lo in range(0, n, _GRID_BLOCK):
         block = slice(lo, lo + _GRID_BLOCK)
         grid = x_top[block, None] * unit
         qb = {key: np.asarray(val)[block, None] for key, val in q.items()}
-        curves = None
-        if shared is not None:
-            group, (pm, hf_up, hf_lo) = shared[0][block], shared[1]
-            delay = _phase_zero(grid, 0.0, qb["t_stab"])
-            curves = [pm[group], delay, hf_up[group]], [hf_lo[group], qb["zeta_min"]]
+        curves = None if groups is None else _shared_curves(grid, qb, x_top, q, groups, block)
         gain, _ = _log_gain(grid, qb, curves)
         j[block] = np.argmax(gain, axis=1)
         peak[block] = gain[np.arange(grid.shape[0]), j[block]]
@@ -478,13 +474,13 @@ def _grid_search(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
 _SHARED_KEYS = ("phi", "t_pm", "eps", "h")
 
 
-def _shared_bounds(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, tuple] | None:
-    """Return the PM and HF bounds on the grid once per group of designs with equal inputs.
+def _shared_groups(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray] | None:
+    """Return the groups of designs whose PM and HF bounds on the grid are the same.
 
     Delay-free plants under one spec set share them whenever their grids coincide (the
-    HF barrier, not pi/T_stab, ends the grid): each group's bounds are its first
-    member's, the same numbers (their inputs are equal to the bit). Returns (group of
-    each design, (pm, hf upper, hf lower) per group), or None where few designs share.
+    HF barrier, not pi/T_stab, ends the grid): their inputs are equal to the bit, so a
+    group's bounds are its first member's. Returns (group of each design, first member
+    of each group), or None where few designs share.
     """
     n = x_top.size
     if n < 64:  # one design or a few: grouping costs more than it could save
@@ -498,12 +494,25 @@ def _shared_bounds(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, tuple] | Non
         return None
     group = np.empty(n, dtype=np.intp)
     group[order] = np.cumsum(first) - 1
-    rep = order[first]
-    grid = x_top[rep, None] * _unit_grid()[None, :]
+    return group, order[first]
+
+
+def _shared_curves(grid, qb, x_top, q, groups, block):  # noqa: ANN001, ANN202
+    """:func:`_curves` on a block's grid, the PM and HF bounds once per group in it.
+
+    Only the groups present in the block are evaluated (memory stays one block's), and
+    None is returned where the block's designs share too little to gain.
+    """
+    present, local = np.unique(groups[0][block], return_inverse=True)
+    if 2 * present.size > local.size:
+        return None
+    rep = groups[1][present]
+    rows = x_top[rep, None] * _unit_grid()[None, :]
     qr = {key: np.asarray(q[key])[rep, None] for key in _SHARED_KEYS}
-    pm = _phase_zero(grid, qr["phi"], qr["t_pm"])
-    hf_up, hf_lo = _hf_bounds(grid, qr["eps"], qr["h"])
-    return group, (pm, hf_up, hf_lo)
+    pm = _phase_zero(rows, qr["phi"], qr["t_pm"])[local]
+    hf_up, hf_lo = (v[local] for v in _hf_bounds(rows, qr["eps"], qr["h"]))
+    delay = _phase_zero(grid, 0.0, qb["t_stab"])
+    return [pm, delay, hf_up], [hf_lo, qb["zeta_min"]]
 
 
 def _candidate_gains(xs: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -105,15 +105,23 @@ def test_the_log_comparison_is_decided_as_the_logs_decide_it():
 def test_designs_that_share_the_pm_and_hf_bounds_get_them_to_the_bit(monkeypatch):
     # delay-free plants, one spec set: most grids end at the HF barrier and coincide
     p, zmin = _problem(900, Specs(), seed=8, delay_free=1.0)
-    taken, share = [], closed_form._shared_bounds
+    taken, share = [], closed_form._shared_groups
 
     def spy(*args):
         taken.append(share(*args))
         return taken[-1]
 
-    monkeypatch.setattr(closed_form, "_shared_bounds", spy)
+    monkeypatch.setattr(closed_form, "_shared_groups", spy)
+    blocks, curves = [], closed_form._shared_curves
+
+    def block_spy(*args):
+        blocks.append(curves(*args) is not None)
+        return curves(*args)
+
+    monkeypatch.setattr(closed_form, "_shared_curves", block_spy)
     shared = _answer(p, zmin)
-    assert taken[0] is not None and len(set(taken[0][0].tolist())) < 450  # groups formed
-    monkeypatch.setattr(closed_form, "_shared_bounds", lambda x_top, q: None)
+    assert blocks and all(blocks)  # every block of the grid took the shared bounds
+    assert taken[0] is not None and taken[0][1].size < 450  # groups formed
+    monkeypatch.setattr(closed_form, "_shared_groups", lambda x_top, q: None)
     for ours, theirs in zip(shared, _answer(p, zmin), strict=True):
         assert_array_equal(ours, theirs)
