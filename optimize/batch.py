@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from motorloop.errors import DataError, InfeasibleSpecsError, MotorloopError
+from motorloop.errors import DataError, InfeasibleSpecsError, MotorloopError, ParameterError
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize.closed_form import CLOSED_FORM, NLP, closed_form_optimum, covered
 from motorloop.optimize.design import DesignOptions, encode_design
@@ -389,7 +389,10 @@ def read_plants_csv(path: str | Path) -> list[FirstOrderPlant]:
             values["delay_s"] = float(cells["delay_s"] or 0.0)
         except ValueError as err:
             raise DataError(f"{target}:{line}: not a number ({err})") from err
-        plants.append(FirstOrderPlant(**values))
+        try:
+            plants.append(FirstOrderPlant(**values))
+        except ParameterError as err:  # the row and the field, not only the value
+            raise DataError(f"{target}:{line}: {err}; fix or remove the row") from None
     if not plants:
         raise DataError(f"{target}: the plants CSV has no rows")
     return plants

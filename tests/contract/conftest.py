@@ -170,6 +170,7 @@ def _build_fixtures(folder: Path) -> None:
         "p_ftp.toml": '[plant]\nurl = "ftp://nowhere"\n[motor]\n' + MOTOR,
         "empty.csv": "",
         "text.json": "not json at all",
+        "plants_nan.csv": "k0,a\n16,40\nnan,40\n",
     }
     for name, text in files.items():
         (folder / name).write_text(text)

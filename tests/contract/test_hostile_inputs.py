@@ -146,6 +146,7 @@ MESSAGES = [
     ("identify freq step.csv --freq-unit Hz -o adir", "is a folder"),
     ("design --plants nowhere.csv", "no such plants CSV; check the path"),
     ("design --plants binary.csv", "cannot read the plants CSV"),
+    ("design --plants plants_nan.csv", "plants_nan.csv:3: k0 must be finite"),
     ("simulate --k1 5 --z 40", "give the plant: --k0 and --a, --model and --design, or --bench"),
     ("margins --k0 2 --a 40", "give --num and --den, or all of"),
     ("run -o r.csv", "give --design design.json"),
