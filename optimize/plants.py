@@ -25,7 +25,7 @@ from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
 from motorloop.optimize.result import PIDesign
 from motorloop.specs import Specs
 
-__all__ = ["read_model_file", "design_from_model_file"]
+__all__ = ["read_model_file", "design_from_model_file", "design_second_order"]
 
 
 def read_model_file(path: str | Path) -> tuple[FirstOrderPlant, dict[str, Any] | None]:
@@ -84,20 +84,18 @@ def design_from_model_file(
 
     from motorloop.identify.loadmodel import load_model
     from motorloop.optimize.design import design_pi
-    from motorloop.optimize.full import design_full
 
     model = load_model(path)
     impl = implementation if implementation is not None else model.implementation
     plant, recommended = model.plant, model.plant is not model.first_order
-    allowed = {k: v for k, v in options.items() if k in ("objective", "safety")}
     if isinstance(plant, MotorParameters):
-        dead = 0.0 if impl is None else impl.total_s
-        return design_full(plant, specs, dead_time_s=dead, **allowed)
+        return design_second_order(plant, specs, implementation=impl, **options)
+    if isinstance(plant, SecondOrderPlant):
+        design = design_second_order(plant, specs, implementation=impl, **options)
+        return replace(design, model_used=model.source) if recommended else design
     if impl is not None:
         plant = replace(plant, delay_s=plant.delay_s + impl.total_s)
-    if isinstance(plant, SecondOrderPlant):
-        design = design_full(plant, specs, dead_time_s=plant.delay_s, **allowed)
-    elif model.box is None:
+    if model.box is None:
         design = design_pi(plant, specs, **options)
     else:
         from motorloop.optimize.box import PlantBox, design_box
@@ -105,3 +103,32 @@ def design_from_model_file(
         box = PlantBox(plant, model.box.k0, model.box.a)
         design = design_box(box, specs, **options)
     return replace(design, model_used=model.source) if recommended else design
+
+
+def design_second_order(
+    plant: MotorParameters | SecondOrderPlant,
+    specs: Specs,
+    *,
+    implementation: Any = None,
+    **options: Any,
+) -> PIDesign:
+    """Design the PI on a second-order plant: the full motor model or a measured one.
+
+    The one path of ``motorloop design --model FILE`` for a second-order model, which
+    the report's pipeline takes too: :func:`~motorloop.optimize.full.design_full` with
+    the loop's dead time the plant's own (a ``SecondOrderPlant``'s ``delay_s``; none for
+    the motor's constants) plus the implementation delay. Of ``options`` only
+    ``objective`` and ``safety`` apply (the second-order synthesis has no z bound or
+    target crossover).
+    """
+    from dataclasses import replace
+
+    from motorloop.optimize.full import design_full
+
+    allowed = {k: v for k, v in options.items() if k in ("objective", "safety")}
+    extra = 0.0 if implementation is None else implementation.total_s
+    if isinstance(plant, MotorParameters):
+        return design_full(plant, specs, dead_time_s=extra, **allowed)
+    # The design's plant is the loop's: its dead time with the implementation delay.
+    plant = replace(plant, delay_s=plant.delay_s + extra)
+    return design_full(plant, specs, dead_time_s=plant.delay_s, **allowed)

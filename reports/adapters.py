@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from motorloop.controller import PIController
-from motorloop.model import FirstOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
 from motorloop.reports.content import (
     LoopBodeData,
     NyquistData,
@@ -26,6 +26,9 @@ from motorloop.reports.content import (
 )
 from motorloop.reports.content_time import LocusData, RunMetrics
 from motorloop.specs import Specs
+
+#: The plant kinds the loop figures draw (those of :data:`motorloop.loop.PlantKind`).
+PlantKind = FirstOrderPlant | SecondOrderPlant | MotorParameters
 
 __all__ = [
     "frequency_grid",
@@ -95,19 +98,34 @@ def plant_bode_data(plant: FirstOrderPlant, rows: Sequence[Table1Row]) -> PlantB
     )
 
 
-def _loop(plant: FirstOrderPlant, pi: PIController, w: np.ndarray) -> tuple[np.ndarray, ...]:
+def _loop(
+    plant: PlantKind, pi: PIController, w: np.ndarray, delay_s: float | None = None
+) -> tuple[np.ndarray, ...]:
+    """Return |L(jw)| and its unwrapped phase in rad; ``delay_s`` the loop's (default the plant's).
+
+    The lab's first-order loop by the derivation's compiled expressions; a second-order
+    plant from its rational form, the delay's phase -w tau added after unwrapping.
+    """
     from motorloop.derivation import compiled as c
 
-    mag = c.loop_magnitude(plant.k0, plant.a, pi.k1, pi.z, w, m=c.NUMPY)
-    phase = c.loop_phase(plant.k0, plant.a, pi.k1, pi.z, w, plant.delay_s, m=c.NUMPY)
-    return np.asarray(mag, dtype=float), np.asarray(phase, dtype=float)
+    tau = float(getattr(plant, "delay_s", 0.0)) if delay_s is None else delay_s
+    if isinstance(plant, FirstOrderPlant):
+        mag = c.loop_magnitude(plant.k0, plant.a, pi.k1, pi.z, w, m=c.NUMPY)
+        phase = c.loop_phase(plant.k0, plant.a, pi.k1, pi.z, w, tau, m=c.NUMPY)
+        return np.asarray(mag, dtype=float), np.asarray(phase, dtype=float)
+    from motorloop.loop import Loop
+
+    num, den = Loop(plant, pi).coefficients()
+    value = np.polyval(num, 1j * w) / np.polyval(den, 1j * w)
+    return np.abs(value), np.unwrap(np.angle(value)) - w * tau
 
 
 def loop_bode_data(
-    plant: FirstOrderPlant,
+    plant: PlantKind,
     pi: PIController,
     specs: Specs,
     *,
+    loop_delay_s: float | None = None,
     crossover_rad_s: float,
     phase_margin_deg: float,
     gain_margin_db: float = math.inf,
@@ -122,10 +140,17 @@ def loop_bode_data(
     The barrier of requisite iv is ``specs.hf_gain_db`` above ``specs.hf_factor`` a.
     ``plant`` is the loop's plant: its dead time includes the implementation delay
     ``implementation_delay_s`` (described by ``implementation_text``), and the
-    ``delay_free_*`` margins are those of K G without it.
+    ``delay_free_*`` margins are those of K G without it. A second-order plant (the full
+    motor model, or a measured one) is drawn from its rational form; ``loop_delay_s`` is
+    then the loop's whole delay when the plant holds none (the motor's constants), and
+    a is the guide's pole of the plant (:func:`~motorloop.loop.lab_pole_rad_s`).
     """
-    w = frequency_grid(plant.a)
-    mag, phase = _loop(plant, pi, w)
+    from motorloop.loop import lab_pole_rad_s
+
+    a = lab_pole_rad_s(plant)
+    tau = float(getattr(plant, "delay_s", 0.0)) if loop_delay_s is None else loop_delay_s
+    w = frequency_grid(a)
+    mag, phase = _loop(plant, pi, w, tau)
     return LoopBodeData(
         w_rad_s=w,
         magnitude_db=20.0 * np.log10(mag),
@@ -134,9 +159,9 @@ def loop_bode_data(
         phase_margin_deg=phase_margin_deg,
         gain_margin_db=gain_margin_db,
         phase_crossover_rad_s=phase_crossover_rad_s,
-        barrier_w_rad_s=specs.hf_factor * plant.a,
+        barrier_w_rad_s=specs.hf_factor * a,
         barrier_db=specs.hf_gain_db,
-        plant_dead_time_s=plant.delay_s - implementation_delay_s,
+        plant_dead_time_s=tau - implementation_delay_s,
         implementation_delay_s=implementation_delay_s,
         implementation_text=implementation_text,
         delay_free_phase_margin_deg=delay_free_phase_margin_deg,
@@ -145,10 +170,19 @@ def loop_bode_data(
 
 
 def nyquist_data(
-    plant: FirstOrderPlant, pi: PIController, *, phase_margin_deg: float = math.nan
+    plant: PlantKind,
+    pi: PIController,
+    *,
+    phase_margin_deg: float = math.nan,
+    loop_delay_s: float | None = None,
 ) -> NyquistData:
-    """Return L(jw) for w > 0 on the plant's grid (question 4.1)."""
-    mag, phase = _loop(plant, pi, frequency_grid(plant.a))
+    """Return L(jw) for w > 0 on the plant's grid (question 4.1).
+
+    ``loop_delay_s`` as in :func:`loop_bode_data`.
+    """
+    from motorloop.loop import lab_pole_rad_s
+
+    mag, phase = _loop(plant, pi, frequency_grid(lab_pole_rad_s(plant)), loop_delay_s)
     value = mag * np.exp(1j * phase)
     return NyquistData(real=value.real, imag=value.imag, phase_margin_deg=phase_margin_deg)
 

@@ -164,9 +164,26 @@ def _summary(content: ReportContent, files: tuple[str, ...], pages: int) -> dict
                 k: content.missing_reason(k) for k in SECTIONS if content.missing_reason(k)
             },
             "compliance": [
-                _pick(r, "spec", "relation", "required", "achieved", "unit", "margin", "passed")
+                _pick(
+                    r,
+                    "spec",
+                    "relation",
+                    "required",
+                    "achieved",
+                    "unit",
+                    "margin",
+                    "passed",
+                    "counted",
+                )
                 for r in content.compliance or ()
             ],
+            "design_model": None
+            if content.design_model is None
+            else {
+                **_pick(content.design_model, "kind", "name", "lab_pole_rad_s", "why", "box"),
+                "parameters": dict(content.design_model.parameters),
+                "poles_rad_s": list(content.design_model.poles_rad_s),
+            },
             **_tables(content),
             "controller": None
             if controller is None

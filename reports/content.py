@@ -50,6 +50,7 @@ __all__ = [
     "DelayData",
     "SpecRow",
     "ControllerSummary",
+    "DesignModel",
     "ReportContent",
     "SECTIONS",
     "CornerMargins",
@@ -293,10 +294,33 @@ class SpecRow:
     """How far inside (> 0) or outside (< 0) the bound, as the verifier computed it."""
     passed: bool
     """The verifier's verdict."""
+    counted: bool = True
+    """Whether the row counts in the report's verdict: False for a design not used (the
+    first-order design beside a design on the full model, shown for comparison)."""
 
     def __post_init__(self) -> None:
         if self.relation not in (">=", "<="):
             raise ReportError(f"SpecRow.relation must be '>=' or '<='; got {self.relation!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class DesignModel:
+    """The model the design was computed on, when it is not the identified first order."""
+
+    kind: str
+    """The plant's type name (``"MotorParameters"``, ``"SecondOrderPlant"``)."""
+    name: str
+    """What it is, in words."""
+    parameters: Mapping[str, float]
+    """Its parameters as its files name them (``k0``, ``p1``, ``p2`` or ``R``, ``L``...)."""
+    poles_rad_s: tuple[float, float]
+    """The two real poles' speeds, dominant (slowest) first, rad/s."""
+    lab_pole_rad_s: float
+    """The pole the guide calls a for it (the 10a barrier), rad/s."""
+    why: str
+    """Why the first-order model was not used, with the numbers."""
+    box: str
+    """What the verification covers (the box over its parameters, or the nominal model)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -435,6 +459,8 @@ class ReportContent:
     """The delay study (4.6)."""
     controller: ControllerSummary | None = None
     """The final controller."""
+    design_model: DesignModel | None = None
+    """The second-order model designed on, or None for a design on the first order."""
     uncertainty: UncertaintyData | None = None
     """The uncertainty set behind the compliance table, with its corners (4.1)."""
     appendix: Appendix | None = None

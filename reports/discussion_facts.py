@@ -21,6 +21,7 @@ __all__ = [
     "DesignChoice",
     "PlantGainFacts",
     "OvershootFacts",
+    "FullDesignFacts",
 ]
 
 
@@ -264,3 +265,78 @@ class OvershootFacts:
     def extra_lag_deg(self) -> float:
         """ωc τ: the phase the required delay costs at ωc, deg (|L| and so ωc unchanged)."""
         return math.degrees(self.crossover_rad_s * self.delay_s)
+
+
+@dataclass(frozen=True, slots=True)
+class FullDesignFacts:
+    """What 4.1's discussion of a design on the full (second-order) model rests on.
+
+    Every figure is of the continuous loop on the full model with the implementation
+    delay (the Loop engine's margins, the verifier's verdicts); the first-order design's
+    are the same figures of the design that was not used.
+    """
+
+    name: str
+    """The model designed on, in words."""
+    why: str
+    """Why the first-order model was not used, with the numbers."""
+    box: str
+    """What the verification covers."""
+    p1: float
+    """The dominant (slow) pole, rad/s: what the guide's a stands for here."""
+    p2: float
+    """The second (fast) pole, rad/s."""
+    lab_pole_rad_s: float
+    """The a the 10a barrier is placed against (the first-order reduction's), rad/s."""
+    k1: float
+    """The design's k1, V/rad."""
+    z: float
+    """The design's zero, rad/s."""
+    crossover_rad_s: float
+    """Gain crossover of the loop, rad/s."""
+    phase_margin_deg: float
+    """PM of the loop, deg."""
+    gain_margin_db: float
+    """GM of the loop, dB (``inf`` without a phase crossover)."""
+    delay_margin_s: float
+    """Delay margin of the loop, s."""
+    loop_delay_s: float
+    """The loop's whole delay θ (dead time and implementation delay), s."""
+    budget_pm_deg: float
+    """90° − (atan(ωc/p1) − atan(ωc/z)) − atan(ωc/p2) − ωc θ: the phase budget, deg."""
+    overshoot_percent: float
+    """The design's unit-step overshoot on the full model (continuous, linear), %."""
+    binding: tuple[str, ...]
+    """The specs the synthesis reports binding."""
+    missed: tuple[str, ...]
+    """Specs the design misses on the full model (empty: all met over the stated box)."""
+    first_k1: float
+    """The first-order design's k1, V/rad."""
+    first_z: float
+    """The first-order design's zero, rad/s."""
+    first_figures: tuple[tuple[str, float], ...]
+    """Its (spec, figure) on the full model: pm deg, gm dB, hf dB, delay s."""
+    first_missed: tuple[str, ...]
+    """Specs it misses on the full model."""
+    first_overshoot_percent: float
+    """Its unit-step overshoot on the full model, %."""
+
+    @property
+    def lag_p1_deg(self) -> float:
+        """atan(ωc/p1), deg."""
+        return math.degrees(math.atan(self.crossover_rad_s / self.p1))
+
+    @property
+    def lag_p2_deg(self) -> float:
+        """atan(ωc/p2), deg: what the second pole costs at ωc."""
+        return math.degrees(math.atan(self.crossover_rad_s / self.p2))
+
+    @property
+    def lead_z_deg(self) -> float:
+        """atan(ωc/z), deg."""
+        return math.degrees(math.atan(self.crossover_rad_s / self.z))
+
+    @property
+    def delay_lag_deg(self) -> float:
+        """ωc θ, deg."""
+        return math.degrees(self.crossover_rad_s * self.loop_delay_s)

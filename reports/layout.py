@@ -262,9 +262,10 @@ def spec_verdict(rows: Any) -> tuple[int, list[str]]:
     """Return how many compliance rows are specs, and the names of those that fail.
 
     Rows without a bound (``nan`` required: Ms and the disk margin, shown for
-    information) are not specs.
+    information) are not specs, nor are the rows of a design not used (``counted``
+    False: the first-order design beside a design on the full model).
     """
-    specs = [r for r in rows if not math.isnan(r.required)]
+    specs = [r for r in rows if not math.isnan(r.required) and r.counted]
     return len(specs), [r.spec for r in specs if not r.passed]
 
 
@@ -295,6 +296,15 @@ def summary_paragraphs(content: ReportContent) -> list[Paragraph]:
                     if last.recommended and last.delay_s > 0
                     else ()
                 ),
+            )
+        )
+    if content.design_model:
+        d = content.design_model
+        slow, fast = d.poles_rad_s
+        lines.append(
+            para(
+                f"Designed on the {d.name}, poles −{fmt(slow)} and −{fmt(fast)} rad/s, not on "
+                f"the identified first order: {d.why}. Verified on {d.box}."
             )
         )
     if content.controller:

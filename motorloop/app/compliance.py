@@ -15,7 +15,7 @@ from motorloop.model import FirstOrderPlant
 from motorloop.reports.content import SpecRow
 from motorloop.specs import SPEC_TABLE
 
-__all__ = ["compliance_rows", "recommended_rows", "SPEC_ROWS"]
+__all__ = ["compliance_rows", "measured_rows", "recommended_rows", "SPEC_ROWS"]
 
 #: Spec name -> (row label, relation, unit) in the compliance table: the one spec table's.
 SPEC_ROWS = {name: (e.label, e.sense, e.unit) for name, e in SPEC_TABLE.items()}
@@ -69,7 +69,7 @@ def compliance_rows(
     if recommended is not None:
         rows += recommended_rows(inputs, controller, *recommended)
     if frequency_data is not None:
-        rows += _measured_rows(frequency_data, controller, inputs)
+        rows += measured_rows(frequency_data, controller, inputs)
     return tuple(rows)
 
 
@@ -155,7 +155,7 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     ]
 
 
-def _measured_rows(data: Any, controller: Any, inputs: DesignInputs) -> list[SpecRow]:
+def measured_rows(data: Any, controller: Any, inputs: DesignInputs) -> list[SpecRow]:
     """Return the data-driven design on the measured points beside the model-based one.
 
     Guide question 4.1 from Table 1 alone. Both are judged on the measured points

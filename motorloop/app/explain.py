@@ -41,20 +41,32 @@ _FIGURE = {
 _REQUIRED = {"pm": "pm_deg", "gm": "gm_db", "hf": "hf_gain_db", "delay": "delay_s"}
 
 
-def phase_budget_deg(z: float, a: float, crossover_rad_s: float, delay_s: float) -> float:
-    """Return PM = 90° − (atan(ωc/a) − atan(ωc/z)) − ωc τ, in degrees.
+def phase_budget_deg(
+    z: float,
+    a: float,
+    crossover_rad_s: float,
+    delay_s: float,
+    *,
+    second_pole_rad_s: float = math.inf,
+) -> float:
+    """Return PM = 90° − (atan(ωc/a) − atan(ωc/z)) − atan(ωc/p2) − ωc τ, in degrees.
 
     The exact phase margin of L = k0 k1 (s + z) a e^(−sτ)/(z s (s + a)) at its gain
     crossover ωc: the integrator's −90°, the zero's lead less the pole's lag, the delay's
-    −ωc τ. Valid for one gain crossover (the lab loop has one).
+    −ωc τ. A second-order plant (the full motor model) adds its second real pole's lag
+    atan(ωc/p2), ``a`` then its dominant pole p1; without it p2 = ∞ costs nothing.
+    Valid for one gain crossover (both loops have one: |L| falls monotonically).
 
     Examples
     --------
     >>> round(phase_budget_deg(40.0, 40.0, 45.0, 0.0), 9)
     90.0
+    >>> round(phase_budget_deg(40.0, 40.0, 40.0, 0.0, second_pole_rad_s=40.0), 9)
+    45.0
     """
     lag = math.degrees(math.atan(crossover_rad_s / a) - math.atan(crossover_rad_s / z))
-    return 90.0 - lag - math.degrees(crossover_rad_s * delay_s)
+    second = math.degrees(math.atan(crossover_rad_s / second_pole_rad_s))
+    return 90.0 - lag - second - math.degrees(crossover_rad_s * delay_s)
 
 
 def _margins(pi: Any, plant: Any, extra_delay_s: float = 0.0) -> Any:

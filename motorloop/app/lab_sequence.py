@@ -421,6 +421,10 @@ def discussion(
 
     if result.design is None or result.verification is None:
         return {}
+    if result.design.inputs.full is not None:
+        first = replace(result.design, inputs=result.design.inputs.first_order())
+        chapter = discussion(project, replace(result, design=first), fields, design)
+        return full_discussion(result, chapter)
     inputs, pi = result.design.inputs, result.design.controller
     from motorloop.app import explain
 
@@ -451,3 +455,28 @@ def discussion(
     out["loop_bode"] = (*out["loop_bode"], text.overshoot_origin(origin))
     out["conclusion"] = text.conclusion(facts, sequence, closed, choice)
     return {k: v for k, v in out.items() if v}
+
+
+def full_discussion(
+    result: PipelineResult, out: dict[str, tuple[Paragraph, ...]]
+) -> dict[str, tuple[Paragraph, ...]]:
+    """Return chapter 4's paragraphs for a design on the full model (issue 23).
+
+    4.1's rationale, Nyquist sentence and the conclusion are the second-order loop's
+    (:mod:`motorloop.reports.discussion_full`); the first-order ones in ``out`` would be
+    false for it. 4.2 to 4.6 stay the first-order model's, said so once.
+    """
+    from motorloop.app.full_model import full_design_facts
+    from motorloop.reports import discussion_full as full
+
+    done, verified = result.need_design("run"), result.verification
+    if verified is None or verified.first_order is None:
+        return out
+    f = full_design_facts(done.inputs, done.design, verified.report, verified.first_order)
+    fixed = {k: v for k, v in out.items() if k not in ("loop_bode", "nyquist", "conclusion")}
+    return {
+        **fixed,
+        "loop_bode": full.full_rationale(f) + full.full_scope(f),
+        "nyquist": full.full_stability(f),
+        "conclusion": full.full_conclusion(f),
+    }

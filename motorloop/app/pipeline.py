@@ -137,9 +137,21 @@ def _identify(project: Project, result: PipelineResult) -> StageOutput:
 
 
 def design_inputs(project: Project, model: IdentifiedModel) -> DesignInputs:
-    """Return what the design (and every study beside it) is computed from."""
+    """Return what the design (and every study beside it) is computed from.
+
+    The full model is set when the first order does not stand in for the plant (the
+    motor's first-order check fails, or the step log's comparison recommends a second
+    order, :func:`~motorloop.app.full_model.full_model_for`): the design is then on it.
+    """
+    from motorloop.app.full_model import full_model_for
+
     return DesignInputs(
-        model.plant, project.specs, implementation_delay(project), DESIGN_SAFETY, model.box
+        model.plant,
+        project.specs,
+        implementation_delay(project),
+        DESIGN_SAFETY,
+        model.box,
+        full=full_model_for(project, model),
     )
 
 
@@ -149,10 +161,16 @@ def design_for(inputs: DesignInputs) -> Any:
     The loop plant carries the implementation delay as dead time, so every margin the
     design meets is a margin of the loop with it; ``specs.delay_s`` is the extra delay
     tolerated beyond. Ms and disk-margin bounds need the frequency-grid synthesis.
+    With a full model (:attr:`DesignInputs.full`) the design is on it, by the path of
+    ``motorloop design --model FILE`` for a second-order model, nominally.
     """
     from motorloop.optimize.box import design_box
     from motorloop.optimize.design import design_pi
 
+    if inputs.full is not None:
+        from motorloop.app.full_model import design_on_full
+
+        return design_on_full(inputs)
     specs, plant_box = inputs.specs, inputs.plant_box()
     if specs.ms_max is not None or specs.disk_margin_min is not None:
         from motorloop.optimize.loop_design import design_continuous
@@ -164,23 +182,38 @@ def design_for(inputs: DesignInputs) -> Any:
 
 
 def _design(project: Project, result: PipelineResult) -> StageOutput:
+    from motorloop.loop import PlantKind
     from motorloop.reports.adapters import loop_bode_data, nyquist_data
-    from motorloop.verify.margin_engine import margins
+    from motorloop.verify.margin_engine import HeadlineMargins, margins
     from motorloop.verify.rational import RationalLoop
 
     inputs = design_inputs(project, result.need_model("design"))
     design = design_for(inputs)
-    controller, plant = design.controller, inputs.loop_plant
+    controller, impl = design.controller, inputs.implementation
+    plant: PlantKind = inputs.loop_plant
     # The plots carry the independent verifier's margins, not the optimiser's own: of
     # the loop with its implementation delay, and of K G without it, both reproducible.
-    checked = margins(RationalLoop.from_pi(controller, plant))
-    free = margins(RationalLoop.from_pi(controller, inputs.nominal))
-    impl = inputs.implementation
-    out = {
+    checked: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.loop_plant))
+    free: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.nominal))
+    out: dict[str, Any] = {}
+    delay: float | None = None
+    if inputs.full is not None:
+        from dataclasses import replace as with_field
+
+        from motorloop.app.full_model import design_model
+        from motorloop.verify.loop_engine import loop_margins
+
+        loop = inputs.loop(controller)
+        checked = loop_margins(loop)
+        free = loop_margins(with_field(loop, implementation=None))
+        plant, delay = inputs.full.plant, loop.delay_s
+        out["design_model"] = design_model(inputs.full)
+    out |= {
         "loop_bode": loop_bode_data(
             plant,
             controller,
             project.specs,
+            loop_delay_s=delay,
             crossover_rad_s=checked.gain_crossover_rad_s,
             phase_margin_deg=checked.phase_margin_deg,
             gain_margin_db=_db(checked.gain_margin),
@@ -190,7 +223,9 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
             delay_free_phase_margin_deg=free.phase_margin_deg,
             delay_free_gain_margin_db=_db(free.gain_margin),
         ),
-        "nyquist": nyquist_data(plant, controller, phase_margin_deg=checked.phase_margin_deg),
+        "nyquist": nyquist_data(
+            plant, controller, phase_margin_deg=checked.phase_margin_deg, loop_delay_s=delay
+        ),
         "controller": ControllerSummary(
             controller.k1, controller.z, inputs.implementation.sample_period_s
         ),
@@ -207,6 +242,8 @@ def _verify(project: Project, result: PipelineResult) -> StageOutput:
 
     model, done = result.need_model("verify"), result.need_design("verify")
     inputs = done.inputs
+    if inputs.full is not None:
+        return _verify_full(model, done, result)
     report = verify_design(
         inputs.loop_plant, done.controller, inputs.specs, box=inputs.verify_box()
     )
@@ -219,6 +256,26 @@ def _verify(project: Project, result: PipelineResult) -> StageOutput:
         out["uncertainty"] = corners
         out["discussion"] = {"compliance": uncertainty.uncertainty_paragraphs(corners)}
     verified = VerificationOutcome(report, rows)
+    return StageOutput(out, replace(result, verification=verified))
+
+
+def _verify_full(
+    model: IdentifiedModel, done: DesignOutcome, result: PipelineResult
+) -> StageOutput:
+    """Verify a design on the full model there, beside the first-order design not used."""
+    from motorloop.app import full_model
+
+    inputs = done.inputs
+    rows, verification = full_model.full_rows(inputs, done.controller)
+    alternative = full_model.first_order_on_full(inputs, design_for)
+    rows += full_model.first_order_rows(inputs, alternative)
+    if model.frequency_data is not None:
+        rows += tuple(compliance.measured_rows(model.frequency_data, done.controller, inputs))
+    from motorloop.reports.discussion_full import full_compliance
+
+    facts = full_model.full_design_facts(inputs, done.design, verification, alternative)
+    out: dict[str, Any] = {"compliance": rows, "discussion": {"compliance": full_compliance(facts)}}
+    verified = VerificationOutcome(verification, rows, first_order=alternative)
     return StageOutput(out, replace(result, verification=verified))
 
 
@@ -246,7 +303,9 @@ def _not_designed_on(model: IdentifiedModel, inputs: DesignInputs) -> Any:
 
 def _run(project: Project, result: PipelineResult) -> StageOutput:
     done, model = result.need_design("run"), result.need_model("run")
-    inputs, pi = done.inputs, done.controller
+    # 4.3 to 4.6 compute on the identified first-order model (its closed forms and
+    # redesigns), also for a design on the full model; the text says so.
+    inputs, pi = done.inputs.first_order(), done.controller
     setting = studies.loop_setting(project, inputs, model.operating_point)
     setting = replace(setting, duration_s=studies.run_duration_s(inputs, pi))
     delays = studies.study_delays(inputs, pi, project)
@@ -296,7 +355,7 @@ identify_stage = Stage(
     "identify", ("step_fit", "table1", "plant_bode", "identification", "warnings"), _identify
 )
 #: CasADi synthesis of k1 and z against the project's specs (4.1).
-design_stage = Stage("design", ("loop_bode", "nyquist", "controller"), _design)
+design_stage = Stage("design", ("loop_bode", "nyquist", "controller", "design_model"), _design)
 #: The independent verifier over the identified confidence box (4.1, 4.3).
 verify_stage = Stage("verify", ("compliance", "uncertainty"), _verify)
 #: Closed loops through the plant adapter against the model, sweeps and delays (4.4-4.6).

@@ -16,12 +16,13 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.loopdelay import ImplementationDelay
-from motorloop.model import FirstOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
 from motorloop.specs import Specs
 
 __all__ = [
     "DesignInputs",
     "DesignOutcome",
+    "FullModel",
     "IdentifiedModel",
     "PipelineResult",
     "StageOutput",
@@ -124,6 +125,40 @@ class IdentifiedModel:
 
 
 @dataclass(frozen=True, slots=True)
+class FullModel:
+    """The second-order model a design is computed on instead of the first order, and why.
+
+    Either the project's motor fails the first-order check (its constants give the full
+    model, the inductance kept) or the step log's model comparison recommends a second
+    order (:mod:`motorloop.app.full_model`).
+    """
+
+    plant: MotorParameters | SecondOrderPlant
+    """The model designed on (its own dead time, without the implementation delay)."""
+    name: str
+    """What it is, in words (``"full motor model (inductance kept)"``...)."""
+    reduction: Any = None
+    """The failed first-order check (:class:`~motorloop.derivation.validity.ReductionCheck`)."""
+    comparison: Any = None
+    """The comparison that recommends it (:class:`~motorloop.identify.adequacy.ModelComparison`)."""
+
+    @property
+    def poles_rad_s(self) -> tuple[float, float]:
+        """The two real poles' speeds (p1 <= p2), rad/s: p1 is the dominant one."""
+        from motorloop.optimize.full import full_poles
+
+        _, p1, p2 = full_poles(self.plant)
+        return p1, p2
+
+    @property
+    def lab_pole_rad_s(self) -> float:
+        """The pole the guide calls a for this plant (the 10a barrier), rad/s."""
+        from motorloop.loop import lab_pole_rad_s
+
+        return lab_pole_rad_s(self.plant)
+
+
+@dataclass(frozen=True, slots=True)
 class DesignInputs:
     """Everything a design is computed from; every stage that designs uses these."""
 
@@ -137,6 +172,25 @@ class DesignInputs:
     """Relative slack kept on every binding spec."""
     box: UncertaintySet | None = None
     """The uncertainty set designed over, or None for the nominal plant alone."""
+    full: FullModel | None = None
+    """The second-order model designed on instead of :attr:`nominal`, or None."""
+
+    def loop(self, controller: Any) -> Any:
+        """Return the :class:`~motorloop.loop.Loop` the design is on, with ``controller``.
+
+        The full model's when there is one, else the first-order nominal's, with the
+        implementation delay.
+        """
+        from motorloop.loop import Loop
+
+        plant = self.nominal if self.full is None else self.full.plant
+        return Loop(plant, controller, implementation=self.implementation)
+
+    def first_order(self) -> DesignInputs:
+        """Return these inputs without the full model: the first-order design's."""
+        from dataclasses import replace
+
+        return replace(self, full=None)
 
     @property
     def loop_plant(self) -> FirstOrderPlant:
@@ -183,6 +237,9 @@ class VerificationOutcome:
     """The :class:`~motorloop.verify.VerificationReport` over the box."""
     rows: tuple[Any, ...] = ()
     """The compliance table's rows (:class:`~motorloop.reports.content.SpecRow`)."""
+    first_order: Any = None
+    """With a design on the full model: the first-order design not used, judged on it
+    (:class:`~motorloop.app.full_model.FirstOrderOnFull`); else None."""
 
 
 @dataclass(frozen=True, slots=True)
