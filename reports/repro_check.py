@@ -125,13 +125,16 @@ def _pairs_loop(report: Repro, ran: Repro) -> Iterator[Pair]:
                 yield Pair(f"margins.delay_free_{key}", f"{REPRO_FOLDER}/margins_plant.json {key}",
                            m[f"delay_free_{key}"], free[key], _P4)  # fmt: skip
         d = report.get("delay")
+        # A design on the full model: 4.6's study is the first-order model's loop.
+        first = "margins_first_order" if "margins_first_order" in ran else "margins"
         if d is not None:
-            yield Pair("delay.delay_margin_s", f"{src} delay_margin_s", d["delay_margin_s"],
-                       cli["delay_margin_s"], _P4)  # fmt: skip
-        ap = report.get("appendix") or {}
+            yield Pair("delay.delay_margin_s", f"{REPRO_FOLDER}/{first}.json delay_margin_s",
+                       d["delay_margin_s"], ran[first]["delay_margin_s"], _P4)  # fmt: skip
+        ap, rebuilt = report.get("appendix") or {}, ran[first]  # design.m: the first order's
         for key, value in (ap.get("loop_margins") or {}).items():
-            if key in cli:
-                yield Pair(f"appendix.loop_margins.{key}", f"{src} {key}", value, cli[key], _P4)
+            if key in rebuilt:
+                yield Pair(f"appendix.loop_margins.{key}", f"{REPRO_FOLDER}/{first}.json {key}",
+                           value, rebuilt[key], _P4)  # fmt: skip
 
 
 def _pairs_corners(report: Repro, ran: Repro) -> Iterator[Pair]:
@@ -186,7 +189,10 @@ def _pairs_sweep_csv(at: str, row: Repro, folder: Path | None, name: str) -> Ite
 
 
 def _check(ran: Repro, name: str) -> float:
-    return float(ran["verify"]["checks"][name]["worst"])
+    checks = ran["verify"]["checks"]
+    if isinstance(checks, list):  # the Loop engine's verification (a second-order model)
+        checks = {c["name"]: c for c in checks}
+    return float(checks[name]["worst"])
 
 
 #: A compliance row (by a phrase of its spec) -> where its value was recomputed, and the
@@ -197,6 +203,9 @@ _COMPLIANCE: tuple[tuple[str, str, Callable[[Repro], float], float], ...] = (
     ("phase margin (worst", "verify checks.pm.worst", lambda r: _check(r, "pm"), _P4),
     ("|KG|", "verify checks.hf.worst", lambda r: _check(r, "hf"), _P4),
     ("delay margin (w", "verify checks.delay.worst", lambda r: _check(r, "delay"), _P4),
+    ("gain margin (nominal", "verify checks.gm.worst", lambda r: _check(r, "gm"), _P4),
+    ("phase margin (nominal", "verify checks.pm.worst", lambda r: _check(r, "pm"), _P4),
+    ("delay margin (nominal", "verify checks.delay.worst", lambda r: _check(r, "delay"), _P4),
     ("sensitivity peak", "verify sensitivity_peak", lambda r: r["verify"]["sensitivity_peak"], _P4),
     ("disk margin", "verify disk_margin.alpha", lambda r: r["verify"]["disk_margin"]["alpha"], _P4),
     ("phase margin of the sampled loop", "margins_sampled phase_margin_deg",
@@ -213,7 +222,10 @@ _COMPLIANCE: tuple[tuple[str, str, Callable[[Repro], float], float], ...] = (
 def _pairs_compliance(report: Repro, ran: Repro) -> Iterator[Pair]:
     rows = report.get("compliance") or ()
     for phrase, source, value, rtol in _COMPLIANCE:
-        found = [(i, r) for i, r in enumerate(rows) if phrase in r["spec"]]
+        # The rows of a design not used (counted false) are not the saved design's.
+        found = [
+            (i, r) for i, r in enumerate(rows) if phrase in r["spec"] and r.get("counted", True)
+        ]
         try:
             recomputed = value(ran)
         except KeyError:

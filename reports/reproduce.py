@@ -254,6 +254,12 @@ class ReproInputs:
     """Whether the report holds a design on the measured points alone (it may fail)."""
     corners: tuple[tuple[float, float], ...] = ()
     """The uncertainty set's (k0, a) corners, each a plant with the loop's dead time."""
+    full_model: str = ""
+    """The saved file of the second-order model the design is on (``motor.json``, or
+    ``model.json`` with its comparison), or "" for a design on the first order: the
+    design, the loop's margins and the verification are then that model's."""
+    full_design_flags: tuple[str, ...] = ()
+    """Flags the design on :attr:`full_model` adds (a motor file's implementation delay)."""
 
 
 def _identify(r: ReproInputs) -> list[Command]:
@@ -405,6 +411,8 @@ def appendix_commands(r: ReproInputs) -> tuple[Command, ...]:
     """
     t = r.sample_period_s
     commands = _identify(r)
+    if r.full_model:
+        return (*commands, *_full(r))
     commands += [
         Command(
             "design",
@@ -458,6 +466,60 @@ def appendix_commands(r: ReproInputs) -> tuple[Command, ...]:
         ),
     ]
     return tuple(commands)
+
+
+def _full(r: ReproInputs) -> list[Command]:
+    """Return the design, margin and verification commands of a design on the full model.
+
+    ``design --model`` on the saved second-order model (the path the report's design
+    took), the loop's margins from the model and design files (their implementation
+    delay), the sampled loop's, the verification on the nominal model (no box: the
+    report states none for it); then the 4.5 and 4.6 studies, on the first-order model.
+    """
+    model, design = r.full_model, "design.json"
+    t = r.sample_period_s
+    files = ("--model", model, "--design", design)
+    return [
+        Command(
+            "design",
+            ("design", "--model", model, *r.design_flags, *r.full_design_flags),
+            f"The controller's gain and zero, designed on the second-order model of {model}.",
+        ),
+        Command(
+            "margins",
+            ("margins", *files),
+            "The summary, the loop's Bode and Nyquist diagrams: phase and gain margins and "
+            "the crossover of the loop on the second-order model with the implementation delay.",
+        ),
+        Command(
+            "margins_sampled",
+            (
+                "margins",
+                *files,
+                "--sample-time",
+                number(t),
+                "--computation-delay",
+                number(r.computation_delay_s),
+            ),  # fmt: skip
+            "Compliance table: phase and delay margins of the sampled loop on the "
+            "second-order model (Tustin, one sample late).",
+        ),
+        Command(
+            "margins_first_order",
+            _loop(r, r.delay_s + r.implementation_delay_s),
+            "4.6's delay study: the delay margin of this controller on the identified "
+            "first-order model, with the implementation delay.",
+        ),
+        *_sweep(r),
+        *_measured(r),
+        Command(
+            "verify",
+            ("verify", *files),
+            "Compliance table: every spec of the design on the nominal second-order model, "
+            "with the design file's implementation delay.",
+            check=True,
+        ),
+    ]
 
 
 #: The flags whose long numbers repeat between commands: named once in the listing.

@@ -30,6 +30,7 @@ from typing import Any
 from motorloop.app.project import Project
 from motorloop.app.results import DesignOutcome, IdentifiedModel, PipelineResult, StageUnavailable
 from motorloop.app.stages import Stage
+from motorloop.model import MotorParameters
 from motorloop.reports.reproduce import Appendix, LogFile, ReproInputs, appendix_commands, number
 
 __all__ = ["RunFacts", "run_facts", "saved_files", "appendix_stage", "MODEL_FILE", "DESIGN_FILE"]
@@ -150,6 +151,30 @@ def _design_flags(facts: RunFacts) -> tuple[str, ...]:
     return tuple(flags)
 
 
+#: The saved file of the motor's constants, for a design on the full motor model.
+MOTOR_FILE = "motor.json"
+
+
+def _full_model_file(facts: RunFacts, files: dict[str, bytes]) -> tuple[str, tuple[str, ...]]:
+    """Return the saved file of the model designed on ("" for the first order) and its flags.
+
+    The full motor model is saved as ``motor.json`` (its constants, as ``design --model``
+    reads them; the implementation delay then goes in a flag of the design); a
+    recommended second order is in ``model.json``'s comparison
+    (:func:`~motorloop.app.files.model_file_document`).
+    """
+    full = facts.done.inputs.full
+    if full is None:
+        return "", ()
+    motor = full.plant
+    if not isinstance(motor, MotorParameters):
+        return MODEL_FILE, ()
+    constants = {symbol: getattr(motor, name) for symbol, name in motor.SYMBOLS.items()}
+    files[MOTOR_FILE] = _json(constants)
+    impl = facts.done.inputs.implementation.total_s
+    return MOTOR_FILE, ("--implementation-delay", number(impl))
+
+
 def _sweep_rows(facts: RunFacts) -> tuple[tuple[str, float, float], ...]:
     """Return the distinct controllers of the k1/z study, each with the row it is."""
     if facts.sweep is None:
@@ -204,6 +229,7 @@ def saved_files(project: Project, facts: RunFacts) -> Appendix:
     controller = facts.done.controller
     plant, impl = facts.model.plant, inputs.implementation
     computation_s = facts.setting.computation_s if facts.setting is not None else 0.0
+    full_file, full_flags = _full_model_file(facts, files)
     repro = ReproInputs(
         step=step,
         sines=sines,
@@ -220,7 +246,9 @@ def saved_files(project: Project, facts: RunFacts) -> Appendix:
         simulation_flags=_simulation_flags(facts),
         simulation_delay_s=plant.delay_s + computation_s,
         measured_design=facts.measured_design,
-        corners=() if inputs.box is None else inputs.box.corners(),
+        corners=() if inputs.box is None or inputs.full is not None else inputs.box.corners(),
+        full_model=full_file,
+        full_design_flags=full_flags,
     )
     files.update(_run_logs(facts))
     saved = {Path(p).name: p for p in files}
@@ -300,6 +328,16 @@ def _design_m_paragraph(project: Project, facts: RunFacts, appendix: Appendix) -
     tau = Math(sym("tau"))
     gm_db = m["gain_margin_db"]
     gm = "infinite (no phase crossover)" if gm_db == float("inf") else f"{fmt(gm_db)} dB"
+    full = facts.done.inputs.full
+    on_full = (
+        ()
+        if full is None
+        else (
+            f" The design is on the {full.name}: design.m's loop is the first-order model's "
+            "with this controller (4.6's loop), and margins.json holds the loop the report "
+            "designs on.",
+        )
+    )
     return para(
         "design.m rebuilds ",
         Math(sym("G")),
@@ -313,6 +351,7 @@ def _design_m_paragraph(project: Project, facts: RunFacts, appendix: Appendix) -
         f"sample of computation). With it the loop has PM = {fmt(m['phase_margin_deg'])}° at ",
         Math(sym("omega_c")),
         f" = {fmt(m['gain_crossover_rad_s'])} rad/s and GM = {gm}; design.m prints the same.",
+        *on_full,
     )
 
 

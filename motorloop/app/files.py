@@ -42,6 +42,11 @@ def model_file_document(
         uncertainty=model.box.to_dict(),
         implementation_delay=done.inputs.implementation,
     )
+    full = done.inputs.full
+    if full is not None and full.comparison is not None:
+        # As `identify --compare-models` writes it: `design --model` then designs on the
+        # recommended second order, as the report did.
+        doc["models"] = full.comparison.to_dict()
     return _relocated(doc, log_paths) if log_paths else doc
 
 

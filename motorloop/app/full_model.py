@@ -229,7 +229,7 @@ def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...
     ess = _steady_state_error(loop)
     rows = [
         SpecRow("steady-state error to a step, 1/(1 + L(0))", "<=", 0.0, ess, "", -ess, ess == 0),
-        *_rows(verification, _where(inputs, f"{full.name}, nominal")),
+        *_rows(verification, _where(inputs, f"nominal {full.name}")),
         SpecRow(
             f"step overshoot ({_where(inputs, f'{full.name}, continuous, linear')})",
             "<=",
