@@ -47,8 +47,8 @@ def _first_order(f: FullDesignFacts) -> str:
         f"it misses {_missed(f.first_missed)} there (FAIL rows marked “not used”, which do "
         "not count in the verdict)"
         if f.first_missed
-        else "it would meet every spec there too, with less margin than the table's design "
-        "where its figures are lower"
+        else f"it would meet every spec there too, with {fmt(100 * f.first_k1 / f.k1, 3)} % of "
+        "this design's k1 (the integral gain)"
     )
     return (
         f"The first-order design ($k1$ = {fmt(f.first_k1)} V/rad, $z$ = {fmt(f.first_z)} "
@@ -64,7 +64,7 @@ def full_compliance(f: FullDesignFacts) -> tuple[Paragraph, ...]:
     return (
         prose(
             f"The design is on the {f.name}, not on the identified first order: {f.why}. ",
-            f"The table judges it on that model, with the Loop engine's margins ({f.box}). ",
+            f"The table judges it there ({f.box}). ",
             f"{verdict} (",
             Ref("tab-compliance"),
             "). " + _first_order(f),
@@ -126,12 +126,12 @@ def full_scope(f: FullDesignFacts) -> tuple[Paragraph, ...]:
     """Say which model 4.2 to 4.6 compute on when the design is on the full model."""
     return (
         prose(
-            "Sections 4.2 to 4.6 compute on the identified first-order model (its closed "
-            "forms, its simulations, the k1 and z sweep, the delay study and its redesigns, "
-            "all first-order designs), with this controller where they simulate the design: "
-            "they answer the guide's questions on that model, and their z ≈ a and L ≈ k0 k1/s "
-            "are the first-order model's. The verdict on the design is that of the "
-            f"{f.name}, above.",
+            "Sections 4.2 to 4.6 compute on the identified first-order model (closed forms, "
+            "simulations, the sweeps, the delay study and its redesigns), with this "
+            "controller; their z ≈ a and L ≈ k0 k1/s are that model's. The verdict is the "
+            f"{f.name}'s (",
+            Ref("tab-compliance"),
+            ").",
         ),
     )
 
@@ -150,5 +150,37 @@ def full_conclusion(f: FullDesignFacts) -> tuple[Paragraph, ...]:
             f"$z$ = {fmt(f.z)} rad/s gives $wc$ = {fmt(f.crossover_rad_s)} rad/s, PM "
             f"{fmt(f.phase_margin_deg, 4)}° and a step overshoot of "
             f"{fmt(f.overshoot_percent, 3)} % there, and {met} on it{first}.",
+        ),
+    )
+
+
+def full_derivation_note(name: str, free_pm_deg: float, free_gm_db: float) -> tuple[Paragraph, ...]:
+    """Say which of 4.1's first-order closed forms carry over to the full model.
+
+    ``free_pm_deg`` and ``free_gm_db`` are the margins of K G on the full model without
+    any delay (the margin engine's).
+    """
+    gm = "∞ (no phase crossover)" if math.isinf(free_gm_db) else f"{fmt(free_gm_db, 4)} dB"
+    return (
+        prose(
+            "These closed forms are those of the first-order loop; the design is on the "
+            f"{name}. There $|L|$ still decreases with ω (|K| and |G| both do), so the "
+            "crossover is unique; "
+            "without any delay the loop of this design has PM "
+            f"{fmt(free_pm_deg, 4)}° and GM {gm}, by the margin engine on the full model.",
+        ),
+    )
+
+
+def full_delay_note(f: FullDesignFacts) -> tuple[Paragraph, ...]:
+    """Say whose delay margin 4.6 gives when the design is on the full model."""
+    return (
+        prose(
+            "On the identified first-order model, as the rest of 4.6: there the delay margin "
+            "and the redesigns are that model's. On the "
+            f"{f.name} the design tolerates {fmt(1e3 * f.delay_margin_s, 4)} ms beyond the loop's "
+            f"own {fmt(1e3 * f.loop_delay_s, 4)} ms (",
+            Ref("tab-compliance"),
+            ").",
         ),
     )

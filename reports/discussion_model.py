@@ -468,9 +468,12 @@ def _confidence(f: Any) -> str:
 def _choice(f: Any) -> Paragraph:
     lo, hi = _hull(f)
     why: list[Any] = ["the only estimate these data give"]
+    # A design on the full model: the first-order fit and its box are the first-order
+    # design's, shown beside it (4.1), not the design's.
+    designed = "the first-order design" if f.designed_on else "design"
     if f.model_label == "joint":
         why = [
-            "the least-squares compromise of both records; design and verification cover "
+            f"the least-squares compromise of both records; {designed} and verification cover "
             f"the hull of the 95 % intervals, {_interval((lo, hi))} for ",
             K0,
             _confidence(f),
@@ -484,6 +487,17 @@ def _choice(f: Any) -> Paragraph:
                 + ("large-signal" if not inside[0] else "small-signal")
                 + " gain"
             )
+    if f.designed_on:
+        return para(
+            f"The first-order model is the {f.model_label} model, ",
+            _eq(k0, f.model_k0),
+            _UNIT_K0 + " and ",
+            _eq(a, f.model_a),
+            " rad/s: ",
+            *why,
+            f". The design does not use it: it is on the {f.designed_on} (4.1), beside which "
+            "the first-order design is shown for comparison.",
+        )
     return para(
         f"The design uses the {f.model_label} model, ",
         _eq(k0, f.model_k0),
@@ -523,6 +537,8 @@ def _adequacy(f: Any) -> Paragraph:
                 " ms: the step is refitted with it, and the design, its box and every loop "
                 "of chapter 4 use that model"
                 if f.model_delay_s > 0 and f.model_label == "step"
+                else f" ms; the design is on the {f.designed_on} (4.1), without it"
+                if f.designed_on
                 else " ms, which the design's delay margin must absorb"
             ),
         ]
@@ -530,7 +546,9 @@ def _adequacy(f: Any) -> Paragraph:
         verdict = [
             "first order misses a second pole at ",
             _eq(sym("p_2"), best.parameters["p2"], 3),
-            " rad/s, which the design's phase margin must absorb",
+            f" rad/s: the design is on the {f.designed_on} (4.1)"
+            if f.designed_on
+            else " rad/s, which the design's phase margin must absorb",
         ]
     return para(
         "Model order: of first order, first order with dead time and second order fitted to "

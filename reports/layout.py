@@ -123,8 +123,8 @@ TABLE_CAPTIONS: dict[str, str] = {
     "table1": "Frequency response results.",
     "identification": "Each method's identified k0 and a are given with 95 % confidence "
     "intervals and the fit.",
-    "compliance": "The design is checked against every spec, at its worst over the "
-    "uncertainty set.",
+    "compliance": "The design is checked against every spec, on the model and the box each "
+    "row names (the worst over the uncertainty set, or the nominal model).",
     "closed_loop": "The closed-loop step metrics of the plant are set against the model's, "
     "run by run.",
     "sweep": "Each controller of the k1 and z sweeps has its step metrics; the flags mark the "
@@ -304,7 +304,7 @@ def summary_paragraphs(content: ReportContent) -> list[Paragraph]:
         lines.append(
             para(
                 f"Designed on the {d.name}, poles −{fmt(slow)} and −{fmt(fast)} rad/s, not on "
-                f"the identified first order: {d.why}. Verified on {d.box}."
+                f"the identified first order: {d.why}."
             )
         )
     if content.controller:

@@ -316,6 +316,14 @@ def _with_unit(value: str, unit: str) -> str:
     return f"{value}{unit}" if unit == "°" else f"{value} {unit}"
 
 
+def _result(r: Any) -> str:
+    """PASS, FAIL, or – without a bound; a row that does not count says so."""
+    if math.isnan(r.required):
+        return "–"
+    verdict = "PASS" if r.passed else "FAIL"
+    return verdict if getattr(r, "counted", True) else f"{verdict} (not counted)"
+
+
 def compliance_table(rows: Any) -> Table:
     """Return the spec-compliance table: spec, required, achieved, margin, result."""
     header: list[Cell] = ["spec", "required", "achieved", "margin", "result"]
@@ -327,7 +335,7 @@ def compliance_table(rows: Any) -> Table:
             else f"{_RELATIONS[r.relation]} {_with_unit(fmt(r.required), r.unit)}",
             _with_unit(fmt(r.achieved), r.unit),
             _with_unit(fmt(r.margin), r.unit),
-            "–" if math.isnan(r.required) else "PASS" if r.passed else "FAIL",
+            _result(r),
         ]
         for r in rows
     ]

@@ -149,6 +149,9 @@ class IdentifyFacts:
     """-Re of the full motor model's slowest pole, rad/s (nan without motor constants)."""
     reduced_a_rad_s: float = math.nan
     """a of the first-order reduction of the motor constants, rad/s (nan without them)."""
+    designed_on: str = ""
+    """The second-order model the design is on instead of this fit (its name), or "" when
+    the design is on the first order (:func:`motorloop.app.full_model.full_model_for`)."""
 
 
 def step_methods(step: Any) -> StepMethods:

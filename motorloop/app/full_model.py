@@ -41,7 +41,7 @@ __all__ = [
 ]
 
 #: The full model's name in the report.
-MOTOR_NAME = "full motor model (inductance kept)"
+MOTOR_NAME = "full motor model"
 COMPARISON_NAME = "recommended second-order model"
 
 
@@ -115,12 +115,12 @@ def _why(full: FullModel) -> str:
 def _box_text(full: FullModel) -> str:
     if full.reduction is not None:
         return (
-            "the nominal full model: the motor's constants are given without tolerances, "
-            "and the first-order fits' (k0, a) box is not a box over them"
+            "nominally: the motor's constants come without tolerances, and the first-order "
+            "fits' (k0, a) box is no box over them"
         )
     return (
-        "the nominal second-order model: the comparison gives no intervals for its k0, p1 "
-        "and p2, and the first-order fits' (k0, a) box is not a box over them"
+        "nominally: the comparison gives no intervals for k0, p1 and p2, and the "
+        "first-order fits' (k0, a) box is no box over them"
     )
 
 
@@ -144,7 +144,7 @@ def design_model(full: FullModel) -> DesignModel:
 
 def _where(inputs: DesignInputs, what: str) -> str:
     impl = inputs.implementation.total_s
-    return f"{what}; loop with the {impl * 1e3:.4g} ms implementation delay" if impl else what
+    return f"{what}; {impl * 1e3:.4g} ms implementation delay" if impl else what
 
 
 def _rows(verification: Any, where: str, *, counted: bool = True) -> list[SpecRow]:
@@ -186,8 +186,8 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     sampling = Sampling(t, computation_samples=round(impl.computation_s / t))
     sampled = discrete_margins(sampled_loop(Loop(full.plant, controller, sampling=sampling)))
     continuous = loop_margins(inputs.loop(controller))
-    period = f"{full.name}, T = {t * 1e3:g} ms, Tustin, one sample of computation"
-    with_delay = f"continuous with the {impl.total_s * 1e3:.4g} ms implementation delay"
+    period = f"{full.name}, T = {t * 1e3:g} ms, Tustin, one sample late"
+    with_delay = "continuous"
     return [
         SpecRow(
             f"phase margin of the sampled loop ({period}; {with_delay}: "
@@ -217,7 +217,7 @@ def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...
 
     Every spec is judged by :func:`~motorloop.verify.loop_box.verify_loop` on the loop
     of the full model with the implementation delay (nominal: see :func:`design_model`'s
-    box), then the step's overshoot and the exact sampled loop, for information.
+    box), then the exact sampled loop, for information.
     """
     from motorloop.verify.loop_box import verify_loop
 
@@ -230,15 +230,6 @@ def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...
     rows = [
         SpecRow("steady-state error to a step, 1/(1 + L(0))", "<=", 0.0, ess, "", -ess, ess == 0),
         *_rows(verification, _where(inputs, f"nominal {full.name}")),
-        SpecRow(
-            f"step overshoot ({_where(inputs, f'{full.name}, continuous, linear')})",
-            "<=",
-            math.nan,
-            step_overshoot_percent(loop),
-            "%",
-            math.nan,
-            True,
-        ),
         *_sampled_rows(inputs, controller),
     ]
     return tuple(rows), verification
@@ -254,10 +245,6 @@ class FirstOrderOnFull:
     """Its :class:`~motorloop.verify.loop_box.LoopVerification` on the full model."""
     overshoot_percent: float
     """Its unit step's overshoot on the full model (continuous, linear), %."""
-
-    def figure(self, name: str) -> float:
-        """Return the verification's value of spec ``name`` (``pm``, ``gm``, ``hf``, ``delay``)."""
-        return float(next(c.worst for c in self.verification.checks if c.name == name))
 
 
 def first_order_on_full(inputs: DesignInputs, design_for: Any) -> FirstOrderOnFull:
@@ -283,22 +270,8 @@ def first_order_rows(inputs: DesignInputs, alternative: FirstOrderOnFull) -> tup
     if full is None:
         raise ValueError("first_order_rows needs inputs with a full model")
     pi = alternative.controller
-    what = f"first-order design k1 = {pi.k1:.4g}, z = {pi.z:.4g}, not used, on the {full.name}"
-    where = _where(inputs, what)
-    rows = _rows(alternative.verification, where, counted=False)
-    rows.append(
-        SpecRow(
-            f"step overshoot ({where})",
-            "<=",
-            math.nan,
-            alternative.overshoot_percent,
-            "%",
-            math.nan,
-            True,
-            counted=False,
-        )
-    )
-    return tuple(rows)
+    what = f"first-order design k1 = {pi.k1:.4g}, z = {pi.z:.4g}, not used; on the {full.name}"
+    return tuple(_rows(alternative.verification, _where(inputs, what), counted=False))
 
 
 #: Crossover periods the overshoot's step spans (a PI loop settles within about 4/wc).

@@ -478,5 +478,6 @@ def full_discussion(
         **fixed,
         "loop_bode": full.full_rationale(f) + full.full_scope(f),
         "nyquist": full.full_stability(f),
+        "delay": full.full_delay_note(f) + out.get("delay", ()),
         "conclusion": full.full_conclusion(f),
     }

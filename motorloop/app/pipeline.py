@@ -126,6 +126,10 @@ def _identify(project: Project, result: PipelineResult) -> StageOutput:
 
     opener = (lambda: identification.open_bench(project)) if simulated else None
     facts = identify_facts(project, dict(fits), label, open_plant=opener)
+    from motorloop.app.full_model import full_model_for
+
+    full = full_model_for(project, replace(model, facts=facts))
+    facts = replace(facts, designed_on="" if full is None else full.name)
     out["discussion"] = identify_discussion(facts)
     if point is not None:
         from motorloop.reports.discussion_model import operating_point_paragraph
@@ -208,6 +212,10 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
         free = loop_margins(with_field(loop, implementation=None))
         plant, delay = inputs.full.plant, loop.delay_s
         out["design_model"] = design_model(inputs.full)
+        from motorloop.reports.discussion_full import full_derivation_note
+
+        note = full_derivation_note(inputs.full.name, free.phase_margin_deg, _db(free.gain_margin))
+        out["discussion"] = {"4.1": note}
     out |= {
         "loop_bode": loop_bode_data(
             plant,

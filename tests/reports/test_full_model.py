@@ -241,3 +241,15 @@ def test_the_report_files_reproduce_the_design_on_the_full_model(tmp_path):
     ran = json.loads((out / "repro" / "design.json").read_text())
     assert_allclose([ran["k1"], ran["z"]], [report["controller"]["k1"], report["controller"]["z"]],
                     rtol=1e-9)  # fmt: skip
+
+
+def test_chapter_3_does_not_claim_the_design_uses_the_first_order_fit(inductive):
+    _, run = inductive
+    text = " ".join(plain_text(p) for p in run.content.discussion["identification"])
+    assert "The design uses the" not in text and "must absorb" not in text
+    assert "The design does not use it: it is on the full motor model" in text
+    note = " ".join(plain_text(p) for p in run.content.discussion["4.1"])
+    assert "design is on the full motor model" in note
+    delay = " ".join(plain_text(p) for p in run.content.discussion["delay"])
+    tau = next(r for r in run.content.compliance if r.spec.startswith("delay margin (nominal"))
+    assert f"tolerates {1e3 * tau.achieved:.4g} ms" in delay
