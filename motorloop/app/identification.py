@@ -216,8 +216,8 @@ def refit_recommended(step: Any) -> Any:
     A first order with dead time recommended over the first order (BIC, issue 29) is
     refitted with the dead time, as ``motorloop identify --fit-dead-time`` does, so that
     the design, its box and every later stage use the model the data support. Any other
-    recommendation leaves the fit as it is (a second order is verified on, see
-    :mod:`motorloop.app.compliance`). A record the comparison cannot fit is kept.
+    recommendation leaves the fit as it is (a second order is designed on, see
+    :mod:`motorloop.app.full_model`). A record the comparison cannot fit is kept.
     """
     from motorloop.errors import MotorloopError
     from motorloop.identify.adequacy import compare_models

@@ -291,8 +291,10 @@ def _not_designed_on(model: IdentifiedModel, inputs: DesignInputs) -> Any:
     """Return (name, plant) of the comparison's recommended model if the design is not on it.
 
     A recommended first order with dead time is designed on (the step is refitted with
-    it, :func:`~motorloop.app.identification.refit_recommended`); a second order, or a
-    dead time the design's model lacks, is verified on instead.
+    it, :func:`~motorloop.app.identification.refit_recommended`), and so is a second order
+    (:mod:`motorloop.app.full_model`; this stage is then :func:`_verify_full`). A second
+    order the design is not on (a project whose motor passes its first-order check, or
+    complex poles), or a dead time the design's model lacks, is verified on instead.
     """
     from motorloop.errors import MotorloopError
     from motorloop.model import SecondOrderPlant
