@@ -487,26 +487,15 @@ def _choice(f: Any) -> Paragraph:
                 + ("large-signal" if not inside[0] else "small-signal")
                 + " gain"
             )
+    head, tail = f"The design uses the {f.model_label} model, ", "."
     if f.designed_on:
-        return para(
-            f"The first-order model is the {f.model_label} model, ",
-            _eq(k0, f.model_k0),
-            _UNIT_K0 + " and ",
-            _eq(a, f.model_a),
-            " rad/s: ",
-            *why,
+        head = f"The first-order model is the {f.model_label} model, "
+        tail = (
             f". The design does not use it: it is on the {f.designed_on} (4.1), beside which "
-            "the first-order design is shown for comparison.",
+            "the first-order design is shown for comparison."
         )
-    return para(
-        f"The design uses the {f.model_label} model, ",
-        _eq(k0, f.model_k0),
-        _UNIT_K0 + " and ",
-        _eq(a, f.model_a),
-        " rad/s: ",
-        *why,
-        ".",
-    )
+    return para(head, _eq(k0, f.model_k0), _UNIT_K0 + " and ", _eq(a, f.model_a), " rad/s: ",
+                *why, tail)  # fmt: skip
 
 
 def _adequacy(f: Any) -> Paragraph:

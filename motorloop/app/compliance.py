@@ -11,11 +11,18 @@ from __future__ import annotations
 from typing import Any
 
 from motorloop.app.results import DesignInputs
-from motorloop.model import FirstOrderPlant
 from motorloop.reports.content import SpecRow
 from motorloop.specs import SPEC_TABLE
 
-__all__ = ["compliance_rows", "measured_rows", "recommended_rows", "SPEC_ROWS"]
+__all__ = [
+    "compliance_rows",
+    "check_rows",
+    "measured_rows",
+    "recommended_rows",
+    "sampled_rows",
+    "steady_state_row",
+    "SPEC_ROWS",
+]
 
 #: Spec name -> (row label, relation, unit) in the compliance table: the one spec table's.
 SPEC_ROWS = {name: (e.label, e.sense, e.unit) for name, e in SPEC_TABLE.items()}
@@ -45,13 +52,41 @@ def compliance_rows(
         not computed on it: the specs are judged on it too, with its exact delay, and
         count in the verdict (issue 29).
     """
+    from motorloop.verify.rational import RationalLoop
+
     plant = inputs.loop_plant
-    ess = _steady_state_error(plant, controller)
-    rows = [
-        SpecRow("steady-state error to a step, 1/(1 + L(0))", "<=", 0.0, ess, "", -ess, ess == 0)
-    ]
-    where = _where(inputs)
-    for check in report.checks:
+    rational = RationalLoop.from_pi(controller, plant)
+    rows = [steady_state_row((rational.num, rational.den))]
+    rows += check_rows(report.checks, _where(inputs))
+    rows += _unbounded_rows(plant, controller, inputs.specs, report)
+    rows += _sampled_rows(inputs, controller)
+    if recommended is not None:
+        rows += recommended_rows(inputs, controller, *recommended)
+    if frequency_data is not None:
+        rows += measured_rows(frequency_data, controller, inputs)
+    return tuple(rows)
+
+
+def steady_state_row(coefficients: tuple[Any, Any]) -> SpecRow:
+    """Return the row of |1/(1 + L(0))| from the loop's (num, den), highest power first.
+
+    It is 0 exactly when K has s = 0 as a pole (the den's constant term is then 0).
+    """
+    num, den = coefficients
+    ess = abs(den[-1] / (den[-1] + num[-1]))
+    return SpecRow("steady-state error to a step, 1/(1 + L(0))", "<=", 0.0, ess, "", -ess, ess == 0)
+
+
+def check_rows(checks: Any, where: str, *, counted: bool = True) -> list[SpecRow]:
+    """Return one row per verifier check (its worst value), labelled ``label (where)``.
+
+    ``checks`` are a verification's (``name``, ``required``, ``worst``, ``worst_margin``,
+    ``passed``): :func:`~motorloop.verify.verification.verify_design`'s or
+    :func:`~motorloop.verify.loop_box.verify_loop`'s. ``counted`` False marks the rows of
+    a design not used (shown for comparison, left out of the verdict).
+    """
+    rows = []
+    for check in checks:
         label, relation, unit = SPEC_ROWS.get(check.name, (check.name, ">=", ""))
         rows.append(
             SpecRow(
@@ -62,15 +97,10 @@ def compliance_rows(
                 unit,
                 check.worst_margin,
                 check.passed,
+                counted=counted,
             )
         )
-    rows += _unbounded_rows(plant, controller, inputs.specs, report)
-    rows += _sampled_rows(inputs, controller)
-    if recommended is not None:
-        rows += recommended_rows(inputs, controller, *recommended)
-    if frequency_data is not None:
-        rows += measured_rows(frequency_data, controller, inputs)
-    return tuple(rows)
+    return rows
 
 
 def _where(inputs: DesignInputs) -> str:
@@ -117,8 +147,6 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     the continuous approximation carries the implementation delay T/2 + T instead
     (:class:`~motorloop.loopdelay.ImplementationDelay`).
     """
-    import math
-
     from motorloop.verify.margin_engine import margins
     from motorloop.verify.rational import RationalLoop
     from motorloop.verify.sampled import discrete_margins
@@ -131,6 +159,17 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     continuous = margins(RationalLoop.from_pi(controller, inputs.loop_plant))
     period = f"T = {t * 1e3:g} ms, Tustin, one sample of computation"
     with_delay = f"continuous with the {impl.total_s * 1e3:.4g} ms implementation delay"
+    return sampled_rows(sampled, continuous, period, with_delay)
+
+
+def sampled_rows(sampled: Any, continuous: Any, period: str, with_delay: str) -> list[SpecRow]:
+    """Return the sampled loop's PM and delay-margin rows, the continuous figures beside.
+
+    ``sampled`` are :func:`~motorloop.verify.sampled.discrete_margins`, ``continuous``
+    the continuous loop's margins; ``period`` and ``with_delay`` say what each loop is.
+    """
+    import math
+
     return [
         SpecRow(
             f"phase margin of the sampled loop ({period}; {with_delay}: "
@@ -140,7 +179,7 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
             sampled.phase_margin_deg,
             "deg",
             math.nan,
-            sampled.stable,
+            bool(sampled.stable),
         ),
         SpecRow(
             f"delay margin of the sampled loop ({period}; {with_delay}: "
@@ -150,7 +189,7 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
             sampled.delay_margin_s,
             "s",
             math.nan,
-            sampled.stable,
+            bool(sampled.stable),
         ),
     ]
 
@@ -223,15 +262,6 @@ def measured_rows(data: Any, controller: Any, inputs: DesignInputs) -> list[Spec
         )
     )
     return rows
-
-
-def _steady_state_error(plant: FirstOrderPlant, controller: Any) -> float:
-    """Return |1/(1 + L(0))| from the loop's polynomials: 0 exactly when K has s = 0 as a pole."""
-    from motorloop.verify.rational import RationalLoop
-
-    loop = RationalLoop.from_pi(controller, plant)
-    num0, den0 = loop.num[-1], loop.den[-1]
-    return abs(den0 / (den0 + num0))
 
 
 def recommended_rows(inputs: DesignInputs, controller: Any, name: str, plant: Any) -> list[SpecRow]:

@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from motorloop.app.compliance import check_rows, steady_state_row
 from motorloop.app.project import Project
 from motorloop.app.results import DesignInputs, FullModel, IdentifiedModel
 from motorloop.model import SecondOrderPlant
@@ -147,35 +148,9 @@ def _where(inputs: DesignInputs, what: str) -> str:
     return f"{what}; {impl * 1e3:.4g} ms implementation delay" if impl else what
 
 
-def _rows(verification: Any, where: str, *, counted: bool = True) -> list[SpecRow]:
-    from motorloop.app.compliance import SPEC_ROWS
-
-    rows = []
-    for check in verification.checks:
-        label, relation, unit = SPEC_ROWS.get(check.name, (check.name, ">=", ""))
-        rows.append(
-            SpecRow(
-                f"{label} ({where})",
-                relation,
-                check.required,
-                check.worst,
-                unit,
-                check.worst_margin,
-                check.passed,
-                counted=counted,
-            )
-        )
-    return rows
-
-
-def _steady_state_error(loop: Any) -> float:
-    """Return |1/(1 + L(0))| from the loop's polynomials (0 exactly with an integrator)."""
-    num, den = loop.coefficients()
-    return abs(den[-1] / (den[-1] + num[-1]))
-
-
 def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     """PM and delay margin of the exact sampled loop on the full model (as for the first order)."""
+    from motorloop.app.compliance import sampled_rows
     from motorloop.loop import Loop, Sampling
     from motorloop.verify.loop_engine import loop_margins, sampled_loop
     from motorloop.verify.sampled import discrete_margins
@@ -187,29 +162,7 @@ def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
     sampled = discrete_margins(sampled_loop(Loop(full.plant, controller, sampling=sampling)))
     continuous = loop_margins(inputs.loop(controller))
     period = f"{full.name}, T = {t * 1e3:g} ms, Tustin, one sample late"
-    with_delay = "continuous"
-    return [
-        SpecRow(
-            f"phase margin of the sampled loop ({period}; {with_delay}: "
-            f"{continuous.phase_margin_deg:.4g} deg)",
-            ">=",
-            math.nan,
-            sampled.phase_margin_deg,
-            "deg",
-            math.nan,
-            bool(sampled.stable),
-        ),
-        SpecRow(
-            f"delay margin of the sampled loop ({period}; {with_delay}: "
-            f"{continuous.delay_margin_s:.4g} s)",
-            ">=",
-            math.nan,
-            sampled.delay_margin_s,
-            "s",
-            math.nan,
-            bool(sampled.stable),
-        ),
-    ]
+    return sampled_rows(sampled, continuous, period, "continuous")
 
 
 def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...], Any]:
@@ -226,10 +179,9 @@ def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...
         raise ValueError("full_rows needs inputs with a full model")
     loop = inputs.loop(controller)
     verification = verify_loop(loop, inputs.specs)
-    ess = _steady_state_error(loop)
     rows = [
-        SpecRow("steady-state error to a step, 1/(1 + L(0))", "<=", 0.0, ess, "", -ess, ess == 0),
-        *_rows(verification, _where(inputs, f"nominal {full.name}")),
+        steady_state_row(loop.coefficients()),
+        *check_rows(verification.checks, _where(inputs, f"nominal {full.name}")),
         *_sampled_rows(inputs, controller),
     ]
     return tuple(rows), verification
@@ -271,7 +223,8 @@ def first_order_rows(inputs: DesignInputs, alternative: FirstOrderOnFull) -> tup
         raise ValueError("first_order_rows needs inputs with a full model")
     pi = alternative.controller
     what = f"first-order design k1 = {pi.k1:.4g}, z = {pi.z:.4g}, not used; on the {full.name}"
-    return tuple(_rows(alternative.verification, _where(inputs, what), counted=False))
+    checks = alternative.verification.checks
+    return tuple(check_rows(checks, _where(inputs, what), counted=False))
 
 
 #: Crossover periods the overshoot's step spans (a PI loop settles within about 4/wc).

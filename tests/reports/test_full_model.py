@@ -218,11 +218,7 @@ def test_the_lab_motor_is_still_designed_on_the_first_order():
 
 def test_the_report_files_reproduce_the_design_on_the_full_model(tmp_path):
     """The one built report of this file: report.json's record, reproduce.sh --check."""
-    import os
-    import re
-    import shlex
-    import subprocess
-    import sys
+    from tests.reports.test_reproduce import _run_script
 
     out = tmp_path / "out"
     assert main(["report", str(PROJECT), "--out", str(out), "--json"]) == 0
@@ -230,17 +226,10 @@ def test_the_report_files_reproduce_the_design_on_the_full_model(tmp_path):
     assert report["design_model"]["kind"] == "MotorParameters"
     assert any(r["counted"] is False for r in report["compliance"])
     assert json.loads((out / "motor.json").read_text())["L"] == 12.0e-3
-    env = dict(os.environ, MOTORLOOP=f"{shlex.quote(sys.executable)} -m motorloop")
-    done = subprocess.run(
-        ["sh", str(out / "reproduce.sh"), "--check"],
-        capture_output=True, text=True, env=env, cwd="/", timeout=1800,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stdout + done.stderr
-    found = re.search(r"reproduce check: (\d+) numbers compared, 0 differ", done.stdout)
-    assert found and int(found.group(1)) > 50
-    ran = json.loads((out / "repro" / "design.json").read_text())
-    assert_allclose([ran["k1"], ran["z"]], [report["controller"]["k1"], report["controller"]["z"]],
-                    rtol=1e-9)  # fmt: skip
+    ran = _run_script(out)  # reproduce.sh --check: every number, 0 differ
+    assert {"design", "margins", "margins_sampled", "margins_first_order", "verify"} <= set(ran)
+    k = report["controller"]
+    assert_allclose([ran["design"]["k1"], ran["design"]["z"]], [k["k1"], k["z"]], rtol=1e-9)
 
 
 def test_chapter_3_does_not_claim_the_design_uses_the_first_order_fit(inductive):
