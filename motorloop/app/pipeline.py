@@ -280,9 +280,17 @@ def _verify_full(
     if model.frequency_data is not None:
         rows += tuple(compliance.measured_rows(model.frequency_data, done.controller, inputs))
     from motorloop.reports.discussion_full import full_compliance
+    from motorloop.reports.prose import para
 
     facts = full_model.full_design_facts(inputs, done.design, verification, alternative)
-    out: dict[str, Any] = {"compliance": rows, "discussion": {"compliance": full_compliance(facts)}}
+    # The first-order design beside is over the box: identify's warning still applies to it.
+    built = "The first-order design shown for comparison is designed over the box built from them."
+    widened = [] if inputs.box is None else inputs.box.widened
+    notes = tuple(para(uncertainty.widened_sentence(w, built)) for w in widened)
+    out: dict[str, Any] = {
+        "compliance": rows,
+        "discussion": {"compliance": (*full_compliance(facts), *notes)},
+    }
     verified = VerificationOutcome(verification, rows, first_order=alternative)
     return StageOutput(out, replace(result, verification=verified))
 

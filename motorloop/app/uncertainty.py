@@ -17,7 +17,7 @@ from motorloop.app.results import DesignInputs
 from motorloop.reports.content import CornerMargins, UncertaintyData, WorstCase
 from motorloop.reports.prose import Math, Paragraph, para
 
-__all__ = ["uncertainty_data", "uncertainty_paragraphs", "at_end"]
+__all__ = ["uncertainty_data", "uncertainty_paragraphs", "at_end", "widened_sentence", "BOX_BELOW"]
 
 #: Spec name -> (what it is, unit, digits) in the discussion.
 _SPECS = {
@@ -80,12 +80,19 @@ def uncertainty_data(inputs: DesignInputs, controller: Any, report: Any) -> Unce
         corners,
         worst,
         implementation_delay_s=impl,
-        widened=tuple(_widened_sentence(w) for w in box.widened),
+        widened=tuple(widened_sentence(w) for w in box.widened),
     )
 
 
-def _widened_sentence(w: Any) -> str:
-    """Return the residual warning of one fit and its intervals before and after widening."""
+#: What the widened intervals build, said after the warning.
+BOX_BELOW = "The box below is built from the widened intervals."
+
+
+def widened_sentence(w: Any, built: str = BOX_BELOW) -> str:
+    """Return the residual warning of one fit and its intervals before and after widening.
+
+    ``built`` says what the widened intervals are used for.
+    """
     from motorloop.reports.layout import fmt
 
     def pair(name: str, ends: Any, unit: str) -> str:
@@ -97,7 +104,7 @@ def _widened_sentence(w: Any) -> str:
         f"autocorrelation {w.autocorrelation:.3f}), so its 95 % intervals are about "
         f"{fmt(w.factor, 3)}x too narrow; they are widened by that factor in log space "
         f"(the lower end stays positive): {pair('k0', w.k0, '(rad/s)/V')}, "
-        f"{pair('a', w.a, 'rad/s')}. The box below is built from the widened intervals."
+        f"{pair('a', w.a, 'rad/s')}. {built}"
     )
 
 

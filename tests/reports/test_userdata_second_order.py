@@ -114,3 +114,16 @@ def test_all_pass_is_printed_only_for_the_model_designed_on(second_order_run):
     assert f"Specs: {total} of {total} met (all pass)." in summary
     assert "Designed on the recommended second-order model" in summary
     assert "BIC lower by" in summary
+
+
+def test_the_residual_warning_and_the_widened_intervals_are_still_printed(second_order_run):
+    """Issue 29: identify's warning holds for the first-order design over the widened box."""
+    from motorloop.reports.layout import plain_text
+
+    _, run = second_order_run
+    widened = run.result.box.widened
+    assert widened, "the rig no longer has correlated residuals"
+    text = " ".join(plain_text(p) for p in run.content.discussion["compliance"])
+    assert "residuals are correlated" in text and "designed over the box built from them" in text
+    (lo, hi) = widened[0].k0[1]
+    assert f"{lo:.4g}" in text and f"{hi:.4g}" in text
