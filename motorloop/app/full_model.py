@@ -83,10 +83,18 @@ def full_model_for(project: Project, model: IdentifiedModel) -> FullModel | None
 
 def design_on_full(inputs: DesignInputs) -> Any:
     """Design on ``inputs.full`` by the path of ``design --model`` for a second-order model."""
+    from motorloop.app.results import StageUnavailable
     from motorloop.optimize.plants import design_second_order
 
     if inputs.full is None:
         raise ValueError("design_on_full needs inputs with a full model")
+    specs = inputs.specs
+    if specs.ms_max is not None or specs.disk_margin_min is not None:
+        raise StageUnavailable(
+            f"the design must be on the {inputs.full.name} (the first-order model does not "
+            "stand in for it), whose synthesis does not take Ms or disk-margin specs; remove "
+            "ms_max and disk_margin_min from [specs]"
+        )
     return design_second_order(
         inputs.full.plant, inputs.specs, implementation=inputs.implementation, safety=inputs.safety
     )

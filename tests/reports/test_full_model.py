@@ -242,3 +242,16 @@ def test_chapter_3_does_not_claim_the_design_uses_the_first_order_fit(inductive)
     delay = " ".join(plain_text(p) for p in run.content.discussion["delay"])
     tau = next(r for r in run.content.compliance if r.spec.startswith("delay margin (nominal"))
     assert f"tolerates {1e3 * tau.achieved:.4g} ms" in delay
+
+
+def test_specs_the_second_order_synthesis_cannot_hold_are_refused_with_the_reason():
+    from dataclasses import replace
+
+    from motorloop.app.pipeline import design_stage, identify_stage
+
+    project = load_project(PROJECT)
+    project = replace(project, specs=replace(project.specs, ms_max=1.4))
+    run = run_pipeline(project, (identify_stage, design_stage))
+    design = run.outcomes[1]
+    assert not design.ok
+    assert "full motor model" in design.detail and "ms_max" in design.detail
