@@ -44,8 +44,8 @@ def _first_order(f: FullDesignFacts) -> str:
         f"{fmt(f.first_overshoot_percent, 3)} %"
     )
     verdict = (
-        f"it misses {_missed(f.first_missed)} there (FAIL rows marked “not used”, which do "
-        "not count in the verdict)"
+        f"it misses {_missed(f.first_missed)} there (its rows are marked “not counted”: they "
+        "are left out of the verdict)"
         if f.first_missed
         else f"it would meet every spec there too, with {fmt(100 * f.first_k1 / f.k1, 3)} % of "
         "this design's k1 (the integral gain)"
