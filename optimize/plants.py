@@ -21,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
 from motorloop.optimize.result import PIDesign
 from motorloop.specs import Specs
 
@@ -90,7 +90,7 @@ def design_from_model_file(
     plant, recommended = model.plant, model.plant is not model.first_order
     if isinstance(plant, MotorParameters):
         return design_second_order(plant, specs, implementation=impl, **options)
-    if isinstance(plant, SecondOrderPlant):
+    if isinstance(plant, SecondOrderPlant | UnderdampedPlant):
         design = design_second_order(plant, specs, implementation=impl, **options)
         return replace(design, model_used=model.source) if recommended else design
     if impl is not None:
@@ -106,7 +106,7 @@ def design_from_model_file(
 
 
 def design_second_order(
-    plant: MotorParameters | SecondOrderPlant,
+    plant: MotorParameters | SecondOrderPlant | UnderdampedPlant,
     specs: Specs,
     *,
     implementation: Any = None,
@@ -116,8 +116,8 @@ def design_second_order(
 
     The one path of ``motorloop design --model FILE`` for a second-order model, which
     the report's pipeline takes too: :func:`~motorloop.optimize.full.design_full` with
-    the loop's dead time the plant's own (a ``SecondOrderPlant``'s ``delay_s``; none for
-    the motor's constants) plus the implementation delay. Of ``options`` only
+    the loop's dead time the plant's own (a ``SecondOrderPlant``'s or ``UnderdampedPlant``'s
+    ``delay_s``; none for the motor's constants) plus the implementation delay. Of ``options`` only
     ``objective`` and ``safety`` apply (the second-order synthesis has no z bound or
     target crossover).
     """

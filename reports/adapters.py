@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from motorloop.controller import PIController
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
+from motorloop.loop import PlantKind
+from motorloop.model import FirstOrderPlant
 from motorloop.reports.content import (
     LoopBodeData,
     NyquistData,
@@ -26,9 +27,6 @@ from motorloop.reports.content import (
 )
 from motorloop.reports.content_time import LocusData, RunMetrics
 from motorloop.specs import Specs
-
-#: The plant kinds the loop figures draw (those of :data:`motorloop.loop.PlantKind`).
-PlantKind = FirstOrderPlant | SecondOrderPlant | MotorParameters
 
 __all__ = [
     "frequency_grid",
@@ -143,9 +141,9 @@ def loop_bode_data(
     ``delay_free_*`` margins are those of K G without it. A second-order plant (the full
     motor model, or a measured one) is drawn from its rational form; ``loop_delay_s`` is
     then the loop's whole delay when the plant holds none (the motor's constants), and
-    a is the guide's pole of the plant (:func:`~motorloop.loop.lab_pole_rad_s`).
+    a is the guide's pole of the plant (:func:`~motorloop.model.lab_pole_rad_s`).
     """
-    from motorloop.loop import lab_pole_rad_s
+    from motorloop.model import lab_pole_rad_s
 
     a = lab_pole_rad_s(plant)
     tau = float(getattr(plant, "delay_s", 0.0)) if loop_delay_s is None else loop_delay_s
@@ -180,7 +178,7 @@ def nyquist_data(
 
     ``loop_delay_s`` as in :func:`loop_bode_data`.
     """
-    from motorloop.loop import lab_pole_rad_s
+    from motorloop.model import lab_pole_rad_s
 
     mag, phase = _loop(plant, pi, frequency_grid(lab_pole_rad_s(plant)), loop_delay_s)
     value = mag * np.exp(1j * phase)

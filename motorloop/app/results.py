@@ -153,7 +153,7 @@ class FullModel:
     @property
     def lab_pole_rad_s(self) -> float:
         """The pole the guide calls a for this plant (the 10a barrier), rad/s."""
-        from motorloop.loop import lab_pole_rad_s
+        from motorloop.model import lab_pole_rad_s
 
         return lab_pole_rad_s(self.plant)
 
