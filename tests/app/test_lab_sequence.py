@@ -30,7 +30,9 @@ def test_the_demo_loops_simulated_threshold_is_its_delay_margin():
 @settings(max_examples=4, deadline=None)
 @given(
     wc_over_a=st.floats(0.5, 4.0),
-    theta_a=st.floats(0.0, 0.2),
+    # No dead time, or one the margin engine resolves (it refuses below 1e-300 s, and a
+    # subnormal theta a / a is one).
+    theta_a=st.one_of(st.just(0.0), st.floats(1e-6, 0.2)),
 )
 def test_the_threshold_follows_the_margin_for_slow_and_fast_loops(wc_over_a, theta_a):
     """Scaled in time (a from 1 to 100 rad/s), the threshold stays within 2.5 % below."""
