@@ -20,6 +20,7 @@ from typing import Any
 
 from motorloop.errors import ReportError
 from motorloop.fileio import write_bytes_atomic, write_text_atomic
+from motorloop.plain import named
 from motorloop.reports import layout
 from motorloop.reports.content import SECTIONS, ReportContent
 from motorloop.reports.reproduce import SCRIPT
@@ -164,7 +165,7 @@ def _summary(content: ReportContent, files: tuple[str, ...], pages: int) -> dict
                 k: content.missing_reason(k) for k in SECTIONS if content.missing_reason(k)
             },
             "compliance": [
-                _pick(
+                named(
                     r,
                     "spec",
                     "relation",
@@ -180,7 +181,10 @@ def _summary(content: ReportContent, files: tuple[str, ...], pages: int) -> dict
             "design_model": None
             if content.design_model is None
             else {
-                **_pick(content.design_model, "kind", "name", "lab_pole_rad_s", "why", "box"),
+                **named(
+                    content.design_model,
+                    *("kind", "name", "lab_pole_rad_s", "why", "box", "poles_text", "zeta"),
+                ),
                 "parameters": dict(content.design_model.parameters),
                 "poles_rad_s": list(content.design_model.poles_rad_s),
             },
@@ -217,10 +221,6 @@ _SWEEP = (
 )
 
 
-def _pick(record: Any, *names: str) -> dict[str, Any]:
-    return {name: getattr(record, name) for name in names}
-
-
 def _tables(content: ReportContent) -> dict[str, Any]:
     """Return the numbers of the tables and figure titles, for report.json."""
     bode, delay, sweep = content.loop_bode, content.delay, content.sweep
@@ -242,11 +242,11 @@ def _tables(content: ReportContent) -> dict[str, Any]:
             }
             for i in content.identification or ()
         ],
-        "table1": [_pick(r, *table1, "output_unit", "gain_db") for r in content.table1 or ()],
-        "margins": None if bode is None else _pick(bode, *margins),
+        "table1": [named(r, *table1, "output_unit", "gain_db") for r in content.table1 or ()],
+        "margins": None if bode is None else named(bode, *margins),
         "plant_bode": _plant_bode_summary(content),
-        "delay": None if delay is None else _pick(delay, "delay_margin_s", "required_delay_s"),
-        "sweep": [_pick(k, *_SWEEP) for k in cases],
+        "delay": None if delay is None else named(delay, "delay_margin_s", "required_delay_s"),
+        "sweep": [named(k, *_SWEEP) for k in cases],
         "closed_loop": _closed_loop_summary(content),
         "uncertainty": _uncertainty_summary(content),
         "appendix": _appendix_summary(content),
@@ -272,10 +272,10 @@ def _closed_loop_summary(content: ReportContent) -> list[dict[str, Any]]:
     for i, run in enumerate(content.closed_loop or ()):
         if run.metrics is None:
             continue
-        model = None if run.metrics_sim is None else _pick(run.metrics_sim, *_RUN_METRICS)
+        model = None if run.metrics_sim is None else named(run.metrics_sim, *_RUN_METRICS)
         out.append(
             {"label": run.label, "delay_s": run.delay_s, "log": closed_loop_log(i),
-             "plant": _pick(run.metrics, *_RUN_METRICS), "model": model}
+             "plant": named(run.metrics, *_RUN_METRICS), "model": model}
         )  # fmt: skip
     return out
 

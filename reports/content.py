@@ -314,13 +314,17 @@ class DesignModel:
     parameters: Mapping[str, float]
     """Its parameters as its files name them (``k0``, ``p1``, ``p2`` or ``R``, ``L``...)."""
     poles_rad_s: tuple[float, float]
-    """The two real poles' speeds, dominant (slowest) first, rad/s."""
+    """The poles' speeds |p|, dominant (slowest) first, rad/s (ωn, ωn for a complex pair)."""
     lab_pole_rad_s: float
     """The pole the guide calls a for it (the 10a barrier), rad/s."""
     why: str
     """Why the first-order model was not used, with the numbers."""
     box: str
     """What the verification covers (the box over its parameters, or the nominal model)."""
+    poles_text: str = ""
+    """The poles in words (the two real poles, or the pair with ωn and ζ)."""
+    zeta: float = math.nan
+    """The damping ratio of a complex pair (nan for real poles)."""
 
 
 @dataclass(frozen=True, slots=True)

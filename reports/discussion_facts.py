@@ -283,9 +283,15 @@ class FullDesignFacts:
     box: str
     """What the verification covers."""
     p1: float
-    """The dominant (slow) pole, rad/s: what the guide's a stands for here."""
+    """The dominant (slow) pole, rad/s: what the guide's a stands for here (nan: a pair)."""
     p2: float
-    """The second (fast) pole, rad/s."""
+    """The second (fast) pole, rad/s (nan for a complex pair)."""
+    wn_rad_s: float
+    """ωn of the denominator s² + 2ζωn s + ωn², rad/s (real poles too: √(p1 p2))."""
+    zeta: float
+    """ζ of that denominator (< 1: a complex pair; > 1: real poles)."""
+    poles: str
+    """The poles in words (the pair with ωn and ζ, or the two real poles)."""
     lab_pole_rad_s: float
     """The a the 10a barrier is placed against (the first-order reduction's), rad/s."""
     k1: float
@@ -303,7 +309,7 @@ class FullDesignFacts:
     loop_delay_s: float
     """The loop's whole delay θ (dead time and implementation delay), s."""
     budget_pm_deg: float
-    """90° − (atan(ωc/p1) − atan(ωc/z)) − atan(ωc/p2) − ωc θ: the phase budget, deg."""
+    """90° + atan(ωc/z) − (the plant's lag at ωc) − ωc θ: the phase budget, deg."""
     overshoot_percent: float
     """The design's unit-step overshoot on the full model (continuous, linear), %."""
     binding: tuple[str, ...]
@@ -320,6 +326,17 @@ class FullDesignFacts:
     """Specs it misses on the full model."""
     first_overshoot_percent: float
     """Its unit-step overshoot on the full model, %."""
+
+    @property
+    def is_resonant(self) -> bool:
+        """Whether the plant's poles are a complex pair."""
+        return self.zeta < 1.0
+
+    @property
+    def plant_lag_deg(self) -> float:
+        """arg(ωn² − ωc² + j 2ζωn ωc), deg: the plant's lag at ωc (both poles' together)."""
+        w, wn = self.crossover_rad_s, self.wn_rad_s
+        return math.degrees(math.atan2(2.0 * self.zeta * wn * w, wn * wn - w * w))
 
     @property
     def lag_p1_deg(self) -> float:

@@ -72,15 +72,40 @@ def full_compliance(f: FullDesignFacts) -> tuple[Paragraph, ...]:
     )
 
 
+def _resonant_rationale(f: FullDesignFacts, binding: str) -> tuple[Paragraph, ...]:
+    """4.1's rationale when the plant's poles are a complex pair."""
+    peak = (
+        "|G| has a resonant peak (ζ < 0.707), so |L| need not fall monotonically and the "
+        "margin engine takes every crossover"
+        if f.zeta < math.sqrt(0.5)
+        else "|G| has no resonant peak (ζ ≥ 0.707)"
+    )
+    return (
+        prose(
+            f"The plant is second order with {f.poles}: no real pole stands for the guide's "
+            f"$a$, so $a$ is the first-order reduction's pole {fmt(f.lab_pole_rad_s)} rad/s "
+            "(L neglected), where the 10$a$ barrier of requisite iv is placed, and no zero "
+            f"can cancel the pair; {peak}. The design is the largest $k1$ that the exact "
+            "figures allow at each zero, maximised over $z$ (a search with the margin engine "
+            f"as its constraint): $z$ = {fmt(f.z)} rad/s, $wc$ = {fmt(f.crossover_rad_s)} "
+            "rad/s (",
+            Ref("fig-loop_bode"),
+            "). The phase margin is 90° + atan($wc$/$z$) − arg(ωn² − $wc$² + j2ζωn$wc$) − "
+            f"$wc$$theta$: 90° + {fmt(f.lead_z_deg, 3)}° − {fmt(f.plant_lag_deg, 3)}° − "
+            f"{fmt(f.delay_lag_deg, 3)}° = {fmt(f.budget_pm_deg, 4)}°, the engine's PM "
+            f"{fmt(f.phase_margin_deg, 4)}°. The synthesis maximises $k1$ = {fmt(f.k1)} V/rad; "
+            f"{binding}.",
+        ),
+    )
+
+
 def full_rationale(f: FullDesignFacts) -> tuple[Paragraph, ...]:
     """Return 4.1's rationale for the second-order loop: its poles, its phase budget."""
+    if f.is_resonant:
+        return _resonant_rationale(f, _binding(f))
     ratio = f.z / f.p1
     side = "above" if f.z >= f.p1 else "below"
-    binding = (
-        "its binding list: " + ", ".join(SPEC_NAMES.get(b, b) for b in f.binding)
-        if f.binding
-        else "at its optimum no spec binds"
-    )
+    binding = _binding(f)
     return (
         prose(
             f"The plant is second order, with real poles at −{fmt(f.p1)} and −{fmt(f.p2)} "
@@ -101,6 +126,12 @@ def full_rationale(f: FullDesignFacts) -> tuple[Paragraph, ...]:
             f"have. The synthesis maximises $k1$ = {fmt(f.k1)} V/rad; {binding}.",
         ),
     )
+
+
+def _binding(f: FullDesignFacts) -> str:
+    if not f.binding:
+        return "at its optimum no spec binds"
+    return "its binding list: " + ", ".join(SPEC_NAMES.get(b, b) for b in f.binding)
 
 
 def full_stability(f: FullDesignFacts) -> tuple[Paragraph, ...]:
@@ -154,18 +185,26 @@ def full_conclusion(f: FullDesignFacts) -> tuple[Paragraph, ...]:
     )
 
 
-def full_derivation_note(name: str, free_pm_deg: float, free_gm_db: float) -> tuple[Paragraph, ...]:
+def full_derivation_note(
+    name: str, free_pm_deg: float, free_gm_db: float, *, zeta: float = math.inf
+) -> tuple[Paragraph, ...]:
     """Say which of 4.1's first-order closed forms carry over to the full model.
 
     ``free_pm_deg`` and ``free_gm_db`` are the margins of K G on the full model without
-    any delay (the margin engine's).
+    any delay (the margin engine's); ``zeta`` the damping of its denominator (≥ 1: real
+    poles, for which |G| falls monotonically; below 1/√2 |G| has a resonant peak).
     """
     gm = "∞ (no phase crossover)" if math.isinf(free_gm_db) else f"{fmt(free_gm_db, 4)} dB"
+    shape = (
+        "There $|L|$ still decreases with ω (|K| and |G| both do), so the crossover is unique"
+        if zeta >= math.sqrt(0.5)
+        else f"There |G| has a resonant peak (ζ = {fmt(zeta, 3)} < 0.707), so $|L|$ need not "
+        "fall monotonically: the crossovers are the margin engine's, every one of them"
+    )
     return (
         prose(
             "These closed forms are those of the first-order loop; the design is on the "
-            f"{name}. There $|L|$ still decreases with ω (|K| and |G| both do), so the "
-            "crossover is unique; "
+            f"{name}. {shape}; "
             "without any delay the loop of this design has PM "
             f"{fmt(free_pm_deg, 4)}° and GM {gm}, by the margin engine on the full model.",
         ),

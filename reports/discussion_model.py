@@ -176,7 +176,6 @@ def _l_over_r(project: Any) -> tuple[Paragraph, ...]:
 
     c = check_reduction(project.motor)
     slow, fast = (-p.real for p in c.full_poles[:2]) if len(c.full_poles) > 1 else (c.a_rad_s,) * 2
-    poles = "complex" if any(p.imag for p in c.full_poles) else "real"
     verdict = (
         "within the 10 % and 5 % bounds: the assumption holds and the first-order model stands "
         "in for the full one"
@@ -184,17 +183,35 @@ def _l_over_r(project: Any) -> tuple[Paragraph, ...]:
         else "beyond the 10 % and 5 % bounds: the inductance is not negligible and the "
         "second-order model should be used"
     )
-    return (
-        para(
-            "Numerically, with this motor's constants the full model (inductance kept) has "
-            f"{poles} poles at −{fmt(slow)} and −{fmt(fast)} rad/s, against ",
+    pair = len(c.full_poles) > 1 and c.full_poles[0].imag != 0.0
+    if pair:  # no electrical and mechanical pole: one decay rate, an oscillation
+        wd, wn = abs(c.full_poles[0].imag), abs(c.full_poles[0])
+        poles: tuple[Any, ...] = (
+            f"a complex pole pair −{fmt(slow)} ± j{fmt(wd)} rad/s (ωn = {fmt(wn)} rad/s, "
+            f"ζ = {fmt(slow / wn, 3)}), against ",
+            _eq(a, c.a_rad_s),
+            " rad/s of the first-order model: no pole is the electrical one, as ",
+            _eq(sp.Mul(a, L_H / R, evaluate=False), c.time_constant_ratio, 3),
+            " is too large for the two time constants to separate; ",
+            A_,
+            f" lies {fmt(100 * c.pole_error, 3)} % from the pair's decay rate {fmt(slow)} "
+            "rad/s and the step ",
+        )
+    else:
+        poles = (
+            f"real poles at −{fmt(slow)} and −{fmt(fast)} rad/s, against ",
             _eq(a, c.a_rad_s),
             " rad/s of the first-order model. The electrical pole is "
             f"{fmt(fast / slow, 3)} times faster than the mechanical one (",
             _eq(sp.Mul(a, L_H / R, evaluate=False), c.time_constant_ratio, 3),
             "); ",
             A_,
-            f" lies {fmt(100 * c.pole_error, 3)} % from the dominant pole and the step "
+            f" lies {fmt(100 * c.pole_error, 3)} % from the dominant pole and the step ",
+        )
+    return (
+        para(
+            "Numerically, with this motor's constants the full model (inductance kept) has ",
+            *poles,
             f"responses differ by at most {fmt(100 * c.step_error, 3)} % of ",
             K0,
             f", {verdict}.",
@@ -222,8 +239,9 @@ def _identified_pole(f: Any) -> tuple[Paragraph, ...]:
         para(
             f"The identified {f.model_label} model's ",
             _eq(a, f.model_a),
-            f" rad/s lies {fmt(100 * to_pole, 2)} % from that dominant pole and "
-            f"{fmt(100 * to_reduced, 2)} % from the reduced formula: {nearer}.",
+            f" rad/s lies {fmt(100 * to_pole, 3)} % from the full model's dominant decay rate "
+            f"{fmt(f.dominant_pole_rad_s)} rad/s (its slowest pole's real part) and "
+            f"{fmt(100 * to_reduced, 3)} % from the reduced formula: {nearer}.",
         ),
     )
 

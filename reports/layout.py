@@ -301,10 +301,11 @@ def summary_paragraphs(content: ReportContent) -> list[Paragraph]:
     if content.design_model:
         d = content.design_model
         slow, fast = d.poles_rad_s
+        poles = d.poles_text or f"−{fmt(slow)} and −{fmt(fast)} rad/s"
         lines.append(
             para(
-                f"Designed on the {d.name}, poles −{fmt(slow)} and −{fmt(fast)} rad/s, not on "
-                f"the identified first order: {d.why}."
+                f"Designed on the {d.name}, poles {poles}, not on the identified first order: "
+                f"{d.why}."
             )
         )
     if content.controller:

@@ -69,6 +69,29 @@ def phase_budget_deg(
     return 90.0 - lag - second - math.degrees(crossover_rad_s * delay_s)
 
 
+def second_order_phase_budget_deg(
+    z: float, wn_rad_s: float, zeta: float, crossover_rad_s: float, delay_s: float
+) -> float:
+    """Return PM = 90° + atan(ωc/z) − arg(ωn² − ωc² + j 2ζωn ωc) − ωc τ, in degrees.
+
+    The phase budget of the PI on k0 ωn²/(s² + 2ζωn s + ωn²) e^(−sτ), real poles or a
+    complex pair alike: the plant's lag is the angle of its denominator at jωc, continuous
+    in ωc (its imaginary part 2ζωn ωc is positive). For real poles p1, p2 it equals
+    :func:`phase_budget_deg` with ``second_pole_rad_s`` (atan(ωc/p1) + atan(ωc/p2)).
+
+    Examples
+    --------
+    >>> wn, zeta = 80.0, 1.25  # the real poles 40 and 160 rad/s
+    >>> a = second_order_phase_budget_deg(30.0, wn, zeta, 50.0, 0.002)
+    >>> b = phase_budget_deg(30.0, 40.0, 50.0, 0.002, second_pole_rad_s=160.0)
+    >>> abs(a - b) < 1e-12
+    True
+    """
+    w = crossover_rad_s
+    lag = math.atan2(2.0 * zeta * wn_rad_s * w, wn_rad_s * wn_rad_s - w * w)
+    return 90.0 + math.degrees(math.atan(w / z) - lag - w * delay_s)
+
+
 def _margins(pi: Any, plant: Any, extra_delay_s: float = 0.0) -> Any:
     from motorloop.verify.margin_engine import margins
     from motorloop.verify.rational import RationalLoop

@@ -50,11 +50,11 @@ def full_model_for(project: Project, model: IdentifiedModel) -> FullModel | None
     """Return the second-order model to design on, or None to design on the first order.
 
     The motor's constants decide when the project has them (its first-order check);
-    otherwise the step log's model comparison (its recommendation). A second-order model
-    with complex poles is not one the synthesis holds: the first order is kept.
+    otherwise the step log's model comparison (its recommendation). Real poles and a
+    complex pair alike (:func:`motorloop.optimize.full.design_full` holds both); a motor
+    whose full model has one pole (a negligible L) keeps the first order.
     """
     from motorloop.errors import MotorloopError
-    from motorloop.optimize.full import full_poles
 
     if project.motor is not None:
         from motorloop.derivation.validity import check_reduction
@@ -74,9 +74,7 @@ def full_model_for(project: Project, model: IdentifiedModel) -> FullModel | None
         if not isinstance(plant, SecondOrderPlant):
             return None
         full = FullModel(plant, COMPARISON_NAME, comparison=comparison)
-    try:
-        full_poles(full.plant)
-    except MotorloopError:
+    if len(full.plant.full_poles_rad_s()) != 2:
         return None
     return full
 
@@ -105,10 +103,15 @@ def _why(full: FullModel) -> str:
     c = full.reduction
     if c is not None:
         slow = -c.full_poles[0].real
+        pole = (
+            f"the real part −{slow:.4g} rad/s of the full model's complex pole pair"
+            if full.is_resonant
+            else f"the full model's dominant pole −{slow:.4g} rad/s"
+        )
         return (
             f"the motor's constants fail the first-order check of 2.1: a = {c.a_rad_s:.4g} rad/s "
-            f"lies {100 * c.pole_error:.3g} % from the full model's dominant pole "
-            f"−{slow:.4g} rad/s (bound {100 * c.pole_tolerance:.3g} %), and the step responses "
+            f"lies {100 * c.pole_error:.3g} % from {pole} "
+            f"(bound {100 * c.pole_tolerance:.3g} %), and the step responses "
             f"differ by {100 * c.step_error:.3g} % of k0 (bound {100 * c.step_tolerance:.3g} %)"
         )
     comparison = full.comparison
@@ -148,6 +151,8 @@ def design_model(full: FullModel) -> DesignModel:
         full.lab_pole_rad_s,
         _why(full),
         _box_text(full),
+        poles_text=full.poles_text(),
+        zeta=full.natural[1] if full.is_resonant else math.nan,
     )
 
 
@@ -273,7 +278,7 @@ def full_design_facts(
     the phase budget is computed from the same crossover, term by term
     (:func:`motorloop.app.explain.phase_budget_deg`), so the text's sum can be checked.
     """
-    from motorloop.app.explain import phase_budget_deg
+    from motorloop.app.explain import second_order_phase_budget_deg
     from motorloop.reports.discussion_facts import FullDesignFacts
     from motorloop.verify.loop_engine import loop_margins
 
@@ -283,7 +288,8 @@ def full_design_facts(
     pi = design.controller
     loop = inputs.loop(pi)
     m = loop_margins(loop)
-    p1, p2 = full.poles_rad_s
+    p1, p2 = (math.nan, math.nan) if full.is_resonant else full.poles_rad_s
+    wn, zeta = full.natural
     wc = float(m.gain_crossover_rad_s)
     record = design_model(full)
     first = alternative.verification
@@ -293,6 +299,9 @@ def full_design_facts(
         box=record.box,
         p1=p1,
         p2=p2,
+        wn_rad_s=wn,
+        zeta=zeta,
+        poles=full.poles_text(),
         lab_pole_rad_s=full.lab_pole_rad_s,
         k1=pi.k1,
         z=pi.z,
@@ -301,7 +310,7 @@ def full_design_facts(
         gain_margin_db=float(m.gain_margin_db),
         delay_margin_s=float(m.delay_margin_s),
         loop_delay_s=loop.delay_s,
-        budget_pm_deg=phase_budget_deg(pi.z, p1, wc, loop.delay_s, second_pole_rad_s=p2),
+        budget_pm_deg=second_order_phase_budget_deg(pi.z, wn, zeta, wc, loop.delay_s),
         overshoot_percent=step_overshoot_percent(loop),
         binding=tuple(getattr(design, "binding", ())),
         missed=tuple(c.name for c in verification.checks if not c.passed),

@@ -214,7 +214,12 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
         out["design_model"] = design_model(inputs.full)
         from motorloop.reports.discussion_full import full_derivation_note
 
-        note = full_derivation_note(inputs.full.name, free.phase_margin_deg, _db(free.gain_margin))
+        note = full_derivation_note(
+            inputs.full.name,
+            free.phase_margin_deg,
+            _db(free.gain_margin),
+            zeta=inputs.full.natural[1],
+        )
         out["discussion"] = {"4.1": note}
     out |= {
         "loop_bode": loop_bode_data(
@@ -301,8 +306,8 @@ def _not_designed_on(model: IdentifiedModel, inputs: DesignInputs) -> Any:
     A recommended first order with dead time is designed on (the step is refitted with
     it, :func:`~motorloop.app.identification.refit_recommended`), and so is a second order
     (:mod:`motorloop.app.full_model`; this stage is then :func:`_verify_full`). A second
-    order the design is not on (a project whose motor passes its first-order check, or
-    complex poles), or a dead time the design's model lacks, is verified on instead.
+    order the design is not on (a project whose motor passes its first-order check), or a
+    dead time the design's model lacks, is verified on instead.
     """
     from motorloop.errors import MotorloopError
     from motorloop.model import SecondOrderPlant

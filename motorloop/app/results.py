@@ -10,6 +10,7 @@ content, so model and design files can be written from the very objects the repo
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -143,12 +144,43 @@ class FullModel:
     """The comparison that recommends it (:class:`~motorloop.identify.adequacy.ModelComparison`)."""
 
     @property
+    def is_resonant(self) -> bool:
+        """Whether the two poles are a complex pair (L/R comparable to J/b)."""
+        from motorloop.optimize.full import has_complex_poles
+
+        return has_complex_poles(self.plant)
+
+    @property
+    def natural(self) -> tuple[float, float]:
+        """(wn in rad/s, zeta) of the denominator s^2 + 2 zeta wn s + wn^2 (real poles too)."""
+        _, (d2, d1, d0) = self.plant.full_coefficients()
+        wn = math.sqrt(d0 / d2)
+        return wn, d1 / (2.0 * d2 * wn)
+
+    @property
     def poles_rad_s(self) -> tuple[float, float]:
-        """The two real poles' speeds (p1 <= p2), rad/s: p1 is the dominant one."""
+        """The poles' speeds |p| (p1 <= p2), rad/s: p1 the dominant one; wn, wn for a pair."""
+        if self.is_resonant:
+            wn, _ = self.natural
+            return wn, wn
         from motorloop.optimize.full import full_poles
 
         _, p1, p2 = full_poles(self.plant)
         return p1, p2
+
+    def poles_text(self) -> str:
+        """Return the poles in words: ``−61.86 and −107.8 rad/s``, or the pair with wn, zeta."""
+        from motorloop.reports.layout import fmt
+
+        if self.is_resonant:
+            wn, zeta = self.natural
+            damped = wn * math.sqrt(1.0 - zeta * zeta)
+            return (
+                f"a complex pair −{fmt(zeta * wn)} ± j{fmt(damped)} rad/s "
+                f"(ωn = {fmt(wn)} rad/s, ζ = {fmt(zeta, 3)})"
+            )
+        p1, p2 = self.poles_rad_s
+        return f"−{fmt(p1)} and −{fmt(p2)} rad/s"
 
     @property
     def lab_pole_rad_s(self) -> float:
