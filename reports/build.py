@@ -318,6 +318,7 @@ def _appendix_summary(content: ReportContent) -> dict[str, Any] | None:
         "loop_delay_s": ap.loop_delay_s,
         "loop_margins": dict(ap.loop_margins),
         "static_map": dict(ap.static_map),
+        "input_level_v": ap.input_level_v,
     }
 
 

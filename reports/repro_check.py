@@ -160,6 +160,7 @@ def _sweep_commands(report: Repro) -> Iterator[tuple[str, float, float]]:
 
 def _pairs_sweep(report: Repro, ran: Repro, folder: Path | None) -> Iterator[Pair]:
     rows = [r for r in report.get("sweep") or () if r.get("source") == "model"]
+    level = float((report.get("appendix") or {}).get("input_level_v") or 0.0)
     for name, k1, z in _sweep_commands(report):
         sim, src = ran.get(name), f"{REPRO_FOLDER}/{name}.json"
         for row in rows:
@@ -171,21 +172,36 @@ def _pairs_sweep(report: Repro, ran: Repro, folder: Path | None) -> Iterator[Pai
             if row["overshoot_percent"] > _P3 * 100:  # a peak time only where there is a peak
                 yield Pair(f"{at}.peak_time_s", f"{src} peak_time_s", row["peak_time_s"],
                            sim["peak_time_s"], _P3)  # fmt: skip
-            yield Pair(f"{at}.u_energy_v2_s", f"{src} u_energy", row["u_energy_v2_s"],
-                       sim["u_energy"], _P3)  # fmt: skip
-            yield from _pairs_sweep_csv(at, row, folder, name)
+            if not level:  # from rest: the run's own energy; else from its CSV, moved
+                yield Pair(f"{at}.u_energy_v2_s", f"{src} u_energy", row["u_energy_v2_s"],
+                           sim["u_energy"], _P3)  # fmt: skip
+            yield from _pairs_sweep_csv(at, row, folder, name, level)
 
 
-def _pairs_sweep_csv(at: str, row: Repro, folder: Path | None, name: str) -> Iterator[Pair]:
+def _pairs_sweep_csv(
+    at: str, row: Repro, folder: Path | None, name: str, level: float
+) -> Iterator[Pair]:
+    """Yield u's extremes (and, at an operating point, its energy) from the run's CSV.
+
+    The reproduced run is incremental; the report's starts at the operating point's input
+    ``level``, so u + level is compared, and its energy integral (u + level)^2 dt by the
+    trapezoid rule, as :func:`~motorloop.verify.metrics.step_metrics` integrates it.
+    """
     csv = None if folder is None else folder / REPRO_FOLDER / f"{name}.csv"
     if csv is None or not csv.is_file():
         return
     import numpy as np
 
-    u = np.loadtxt(csv, delimiter=",", skiprows=1, usecols=(3,))
-    src = f"{REPRO_FOLDER}/{name}.csv"
+    t, u = np.loadtxt(csv, delimiter=",", skiprows=1, usecols=(0, 3), unpack=True)
+    u = u + level
+    src = f"{REPRO_FOLDER}/{name}.csv" + (
+        f" + the operating point's {level:.6g} V" if level else ""
+    )
     yield Pair(f"{at}.u_max_v", f"{src} max(u)", row["u_max_v"], float(u.max()), _P3)
     yield Pair(f"{at}.u_min_v", f"{src} min(u)", row["u_min_v"], float(u.min()), _P3)
+    if level:
+        energy = float(np.trapezoid(u * u, t))
+        yield Pair(f"{at}.u_energy_v2_s", f"{src} int u^2 dt", row["u_energy_v2_s"], energy, _P3)
 
 
 def _check(ran: Repro, name: str) -> float:

@@ -136,6 +136,10 @@ class Appendix:
     static_map: Mapping[str, float] = field(default_factory=dict)
     """The static map fitted to :data:`STAIRCASE_LOG` as chapter 3 prints it (``gain`` in
     (rad/s)/V, ``dead_zone_v``), empty without a staircase."""
+    input_level_v: float = 0.0
+    """The input the study's runs start from, V: an incremental model's operating point
+    (the report's runs step from it), 0 for runs from rest. The reproduced ``simulate``
+    runs are the incremental ones, so their u is the change from this level."""
 
     def __post_init__(self) -> None:
         names = [c.name for c in self.commands]
@@ -332,7 +336,8 @@ def _sweep(r: ReproInputs) -> list[Command]:
             Command(
                 f"sweep_{i}",
                 (*args, *r.simulation_flags, "--output", csv),
-                f"The 4.5 table's row {row}: overshoot, peak time, u max (u min in {csv}).",
+                f"The 4.5 table's row {row}: overshoot, peak time, u max (u min in {csv}); "
+                "u is the change from the operating point where the report's runs start at one.",
             )
         )
     return out

@@ -263,6 +263,7 @@ def saved_files(project: Project, facts: RunFacts) -> Appendix:
         inputs.loop_plant.delay_s,
         margins,
         static_map=_static_map(facts),
+        input_level_v=facts.setting.level[0] if facts.setting is not None else 0.0,
     )
 
 

@@ -253,6 +253,22 @@ def test_the_runs_step_from_the_operating_point_not_from_rest(rig_report):
         assert row["u_min_v"] >= LOW_V - 0.05
 
 
+def test_reproduce_check_holds_for_runs_at_the_operating_point(rig_report):
+    """reproduce.sh --check: 0 differ. The reproduced runs are incremental; the report's
+    start at 5 V, and the check used to compare 5.39 V with 0.39 V (18 numbers differed)."""
+    from tests.reports.test_reproduce import _run_script
+    from tests.reports.userdata_rig import LOW_V
+
+    _, out, _ = rig_report
+    report = json.loads((out / "report.json").read_text())
+    assert report["appendix"]["input_level_v"] == pytest.approx(LOW_V, rel=1e-3)
+    ran = _run_script(out)
+    row = next(r for r in report["sweep"] if r["source"] == "model")
+    sweep = next(v for k, v in ran.items() if k.startswith("sweep_"))
+    # the incremental run's own energy is the change's; the report's includes the level
+    assert row["u_energy_v2_s"] > 100 * sweep["u_energy"]
+
+
 def test_a_run_beyond_the_validated_range_is_warned_in_one_stderr_line(tmp_path, capsys):
     """A 2 V -> 3 V log validates 34-59 rad/s; a 100 rad/s step from 34 rad/s leaves it."""
     project = write_rig(tmp_path, low_v=2.0, high_v=3.0)
