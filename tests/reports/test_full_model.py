@@ -25,13 +25,18 @@ from motorloop.reports.layout import plain_text, spec_verdict, summary_lines
 PROJECT = Path(__file__).parent / "data" / "inductive.toml"
 
 
-@pytest.fixture(scope="module")
-def inductive():
-    """Return (project, pipeline run) of the inductive motor's report (no PDF)."""
-    project = load_project(PROJECT)
+def project_run(path):
+    """Return (project, pipeline run) of a fixture project's report (no PDF)."""
+    project = load_project(path)
     run = run_pipeline(project)
     assert all(o.ok for o in run.outcomes), run.outcomes
     return project, run
+
+
+@pytest.fixture(scope="module")
+def inductive():
+    """Return (project, pipeline run) of the inductive motor's report (no PDF)."""
+    return project_run(PROJECT)
 
 
 def _loop_tf(motor, pi):

@@ -13,21 +13,16 @@ from pathlib import Path
 import pytest
 from numpy.testing import assert_allclose
 
-from motorloop.app.assemble import run_pipeline
-from motorloop.app.project import load_project
 from motorloop.derivation.validity import check_reduction
 from motorloop.reports.layout import plain_text, summary_lines
-from tests.reports.test_full_model import _gm_db, _pm_and_crossover, _row
+from tests.reports.test_full_model import _gm_db, _pm_and_crossover, _row, project_run
 
 PROJECT = Path(__file__).parent / "data" / "resonant.toml"
 
 
 @pytest.fixture(scope="module")
 def resonant():
-    project = load_project(PROJECT)
-    run = run_pipeline(project)
-    assert all(o.ok for o in run.outcomes), run.outcomes
-    return project, run
+    return project_run(PROJECT)
 
 
 def test_the_design_is_on_the_resonant_full_model(resonant):
