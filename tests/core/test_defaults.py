@@ -106,8 +106,9 @@ def test_the_report_asks_the_default_question_at_the_default_period():
     from motorloop.app.project import Experiments
 
     for period in (CONTROLLER_SAMPLE_PERIOD_S, 5e-3):
-        project = SimpleNamespace(specs=Specs(), experiments=Experiments(sample_period_s=period))
-        inputs = design_inputs(project, SimpleNamespace(plant=PLANT, box=None))
+        experiments = Experiments(sample_period_s=period)
+        project = SimpleNamespace(specs=Specs(), experiments=experiments, motor=None)
+        inputs = design_inputs(project, SimpleNamespace(plant=PLANT, box=None, facts=None))
         asked = design_question(implementation=inputs.implementation, safety=inputs.safety)
         assert asked == design_question(sample_period_s=period)
     assert design_question(sample_period_s=CONTROLLER_SAMPLE_PERIOD_S) == DEFAULT_QUESTION
