@@ -109,11 +109,15 @@ def test_stop_overtakes_a_busy_worker_and_the_run_queued_before_it_never_starts(
     studio.state._on_identify = slow  # type: ignore[attr-defined]
     c.send(type="identify", source="step")
     assert busy.wait(TIMEOUT_S)
+    mark = len(c.messages)
     c.send(type="stop")
     c.send(type="experiment", kind="sine", offset_v=2.5, amplitude_v=1.5)
     c.send(type="stop")  # asked for after the sine: the sine is refused, not started
-    mark = len(c.messages)
-    c.wait_for(lambda m: m["type"] == "stopped", since=mark)  # while the worker is held
+    # Each Stop answers "stopped" once: wait for the second one (the first alone let the
+    # worker go before the server had read the second Stop, and the sine then started).
+    stopped = lambda m: m["type"] == "stopped"  # noqa: E731
+    c.wait_for(stopped, since=mark)
+    c.wait_for(stopped)  # while the worker is held
     assert studio.state.runner.busy == "idle"
     release.set()
     refused = c.wait_for(lambda m: m["type"] in ("error", "started"), since=mark)
