@@ -26,6 +26,7 @@ __all__ = [
     "SecondOrderPlant",
     "UnderdampedPlant",
     "lab_pole_rad_s",
+    "natural_form",
 ]
 
 
@@ -172,8 +173,7 @@ class MotorParameters(RichDisplay):
                 "use first_order() with the dead time"
             )
         if poles[0].imag != 0.0:
-            wn = math.sqrt(c0 / c2)
-            return UnderdampedPlant(num / c0, wn, c1 / (2.0 * c2 * wn), delay_s)
+            return UnderdampedPlant(num / c0, *natural_form(self), delay_s)
         return SecondOrderPlant(num / c0, -poles[0].real, -poles[1].real, delay_s)
 
     def to_control(self) -> control.TransferFunction:
@@ -442,3 +442,20 @@ def lab_pole_rad_s(
     synthesis places the barrier.
     """
     return plant.a if isinstance(plant, FirstOrderPlant) else plant.first_order().a
+
+
+def natural_form(
+    plant: SecondOrderPlant | UnderdampedPlant | MotorParameters,
+) -> tuple[float, float]:
+    """Return (wn in rad/s, zeta) of a second-order plant's s^2 + 2 zeta wn s + wn^2.
+
+    Real poles too: wn = sqrt(p1 p2) and zeta = (p1 + p2)/(2 wn) >= 1.
+
+    Examples
+    --------
+    >>> natural_form(SecondOrderPlant(k0=1.0, p1=40.0, p2=160.0))
+    (80.0, 1.25)
+    """
+    _, (c2, c1, c0) = plant.full_coefficients()
+    wn = math.sqrt(c0 / c2)
+    return wn, c1 / (2.0 * c2 * wn)

@@ -26,7 +26,13 @@ import numpy as np
 
 from motorloop.controller import PIController
 from motorloop.errors import InfeasibleSpecsError, ParameterError, SolverError
-from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant, UnderdampedPlant
+from motorloop.model import (
+    FirstOrderPlant,
+    MotorParameters,
+    SecondOrderPlant,
+    UnderdampedPlant,
+    natural_form,
+)
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.layout import Layout
 from motorloop.optimize.loop_margins import LoopFigures, violated
@@ -44,7 +50,7 @@ FullPlant = MotorParameters | SecondOrderPlant | UnderdampedPlant
 
 
 def has_complex_poles(motor: FullPlant) -> bool:
-    """Whether the plant's two poles are a complex pair (the frequency-grid design)."""
+    """Whether the plant's two poles are a complex pair (designed by :func:`_design_resonant`)."""
     poles = motor.full_poles_rad_s()
     return len(poles) == 2 and poles[0].imag != 0.0
 
@@ -374,7 +380,7 @@ def _design_resonant(
     )
     reduced = motor.first_order()  # the guide's a: where the barrier is, as lab_pole_rad_s
     barrier = specs.hf_factor * reduced.a
-    wn = math.sqrt(plant.full_coefficients()[1][2])
+    wn, _ = natural_form(plant)
 
     def feasible(k1: float, z: float) -> bool:  # strictly: every bound met with no slack
         exact = exact_figures(plant, PIController(k1, z), specs, barrier_rad_s=barrier)

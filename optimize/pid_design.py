@@ -24,7 +24,13 @@ from motorloop.errors import InfeasibleSpecsError, MotorloopError, ParameterErro
 from motorloop.loop import PlantKind, plant_coefficients
 from motorloop.model import FirstOrderPlant, lab_pole_rad_s
 from motorloop.optimize.encode import Objective
-from motorloop.optimize.pid_figures import ExactFigures, at_edge, exact_figures, misses
+from motorloop.optimize.pid_figures import (
+    EDGE_SPECS,
+    ExactFigures,
+    at_edge,
+    exact_figures,
+    misses,
+)
 from motorloop.optimize.pid_nlp import PIDCase, PIDSolution, solve_pid
 from motorloop.optimize.pid_result import PIComparison, PIDDesign
 from motorloop.pid import PIDController
@@ -411,8 +417,7 @@ def _at_edge(names: tuple[str, ...], per: list[ExactFigures], problem: _Problem)
     Specs the solver has no row for (its own bounds, e.g. ``kp_bound``) are kept.
     """
     edges = {n for e in per for n in at_edge(e, problem.specs, problem.safety)}
-    known = ("pm", "gm", "hf", "delay", "ms", "disk")
-    return tuple(n for n in names if n in edges or n not in known)
+    return tuple(n for n in names if n in edges or n not in EDGE_SPECS)
 
 
 def _worst(per: list[ExactFigures]) -> Any:

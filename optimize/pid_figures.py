@@ -23,6 +23,7 @@ __all__ = [
     "exact_figures",
     "misses",
     "at_edge",
+    "EDGE_SPECS",
     "step_energy_v2_s",
     "control_peak_v",
 ]
@@ -74,6 +75,10 @@ def exact_figures(
     return ExactFigures(figures, stable, float(ms), float(alpha))
 
 
+#: The specs :func:`at_edge` judges, in its order.
+EDGE_SPECS = ("pm", "gm", "hf", "delay", "ms", "disk")
+
+
 def at_edge(exact: ExactFigures, specs: Specs, safety: float) -> tuple[str, ...]:
     """Return the specs (tightened by ``safety``) whose exact figure sits on its bound.
 
@@ -91,7 +96,7 @@ def at_edge(exact: ExactFigures, specs: Specs, safety: float) -> tuple[str, ...]
         "disk": s.disk_margin_min is not None
         and abs(exact.disk_alpha - s.disk_margin_min) < 1e-4 * s.disk_margin_min,
     }
-    return tuple(name for name, on in edge.items() if on)
+    return tuple(name for name in EDGE_SPECS if edge[name])
 
 
 def misses(exact: ExactFigures, specs: Specs, safety: float, tol: float = 1e-7) -> list[str]:

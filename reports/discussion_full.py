@@ -2,7 +2,8 @@
 
 When the first-order model does not stand in for the plant (issue 23's failed check, or
 issue 29's comparison that recommends a second order), the design is on the full model
-G = k0 p1 p2/((s + p1)(s + p2)). The first-order sentences of :mod:`.discussion_design`
+G = k0 p1 p2/((s + p1)(s + p2)), or k0 wn²/(s² + 2ζwn s + wn²) for a complex pair.
+The first-order sentences of :mod:`.discussion_design`
 (z ≈ a cancels the plant pole, L ≈ k0 k1/s, the phase budget with atan(ωc/a) alone)
 do not hold for that loop; this module says what does, from
 :class:`~motorloop.reports.discussion_facts.FullDesignFacts`: why the first order was
@@ -28,6 +29,11 @@ def _figure(spec: str, value: float) -> str:
     if not math.isfinite(value):
         return "∞" + _UNITS[spec] if value > 0 else "−∞" + _UNITS[spec]
     return fmt(1e3 * value if spec == "delay" else value, 4) + _UNITS[spec]
+
+
+def _peaked(zeta: float) -> bool:
+    """Whether k wn^2/(s^2 + 2 zeta wn s + wn^2) has a resonant peak: zeta < 1/sqrt(2)."""
+    return zeta < math.sqrt(0.5)
 
 
 def _missed(names: tuple[str, ...]) -> str:
@@ -77,7 +83,7 @@ def _resonant_rationale(f: FullDesignFacts, binding: str) -> tuple[Paragraph, ..
     peak = (
         "|G| has a resonant peak (ζ < 0.707), so |L| need not fall monotonically and the "
         "margin engine takes every crossover"
-        if f.zeta < math.sqrt(0.5)
+        if _peaked(f.zeta)
         else "|G| has no resonant peak (ζ ≥ 0.707)"
     )
     return (
@@ -197,7 +203,7 @@ def full_derivation_note(
     gm = "∞ (no phase crossover)" if math.isinf(free_gm_db) else f"{fmt(free_gm_db, 4)} dB"
     shape = (
         "There $|L|$ still decreases with ω (|K| and |G| both do), so the crossover is unique"
-        if zeta >= math.sqrt(0.5)
+        if not _peaked(zeta)
         else f"There |G| has a resonant peak (ζ = {fmt(zeta, 3)} < 0.707), so $|L|$ need not "
         "fall monotonically: the crossovers are the margin engine's, every one of them"
     )

@@ -10,7 +10,6 @@ content, so model and design files can be written from the very objects the repo
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -153,9 +152,9 @@ class FullModel:
     @property
     def natural(self) -> tuple[float, float]:
         """(wn in rad/s, zeta) of the denominator s^2 + 2 zeta wn s + wn^2 (real poles too)."""
-        _, (d2, d1, d0) = self.plant.full_coefficients()
-        wn = math.sqrt(d0 / d2)
-        return wn, d1 / (2.0 * d2 * wn)
+        from motorloop.model import natural_form
+
+        return natural_form(self.plant)
 
     @property
     def poles_rad_s(self) -> tuple[float, float]:
@@ -174,9 +173,9 @@ class FullModel:
 
         if self.is_resonant:
             wn, zeta = self.natural
-            damped = wn * math.sqrt(1.0 - zeta * zeta)
+            pole = self.plant.full_poles_rad_s()[1]  # the one above the real axis
             return (
-                f"a complex pair −{fmt(zeta * wn)} ± j{fmt(damped)} rad/s "
+                f"a complex pair −{fmt(-pole.real)} ± j{fmt(pole.imag)} rad/s "
                 f"(ωn = {fmt(wn)} rad/s, ζ = {fmt(zeta, 3)})"
             )
         p1, p2 = self.poles_rad_s
