@@ -7,9 +7,9 @@ quasi-polynomial
     q(s) = z s (s + a) + k1 k0 a (s + z) e^(-s tau),
 
 which has infinitely many roots; the locus shows those in a box around the origin.
-They are found without Padé: Newton's method on q from a fixed grid of starts in the
-box's upper half (the roots come in conjugate pairs), for every gain. The gain where
-the rightmost root reaches the imaginary axis is then solved to machine precision by
+They are found without Padé, by the one search of :mod:`motorloop.verify.quasi_roots`
+(Newton's method on q from a grid of starts and the delay-free roots), for every gain.
+The gain where the rightmost root reaches the imaginary axis is then solved to machine precision by
 the secant method on Re s(k1), s(k1) followed by Newton: it is the loop's gain margin
 times the design's k1.
 """
@@ -20,6 +20,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from motorloop.verify.quasi_roots import loop_roots, newton
+from motorloop.verify.rational import RationalLoop
 
 __all__ = ["DelayLocus", "delay_locus", "quasi_roots", "crossing_gain"]
 
@@ -40,44 +43,20 @@ class DelayLocus:
     """|Im s| of that root, rad/s (nan: none)."""
 
 
-def _newton(s: np.ndarray, c: float, k0a: float, a: float, z: float, tau: float) -> np.ndarray:
-    """Polish starts ``s`` towards roots of q with c = k1 (a gain); non-converged -> nan."""
-    s = s.astype(complex)
-    with np.errstate(all="ignore"):
-        for _ in range(60):
-            e = np.exp(-s * tau)
-            q = z * s * (s + a) + c * k0a * (s + z) * e
-            dq = z * (2 * s + a) + c * k0a * e * (1 - tau * (s + z))
-            step = q / dq
-            s = s - step
-        e = np.exp(-s * tau)
-        q = z * s * (s + a) + c * k0a * (s + z) * e
-        scale = np.abs(z * s * (s + a)) + np.abs(c * k0a * (s + z) * e) + 1e-300
-        ok = np.isfinite(s) & (np.abs(q) <= 1e-10 * scale)
-    return np.where(ok, s, np.nan)
+def _loop(k1: float, k0: float, a: float, z: float, tau: float) -> RationalLoop:
+    """Return L = k1 k0 a (s + z)/(z s (s + a)) e^(-s tau): q is z times its D + N e^(-s tau)."""
+    return RationalLoop((k1 * k0 * a / z, k1 * k0 * a), (1.0, a, 0.0), tau)
 
 
 def quasi_roots(
     k1: float, k0: float, a: float, z: float, tau: float, reach_rad_s: float
 ) -> np.ndarray:
-    """Return the distinct roots of q in the box (both halves), sorted by real part."""
-    re = np.linspace(-reach_rad_s, 0.2 * reach_rad_s, 25)
-    im = np.linspace(0.0, reach_rad_s, 17)
-    starts = (re[:, None] + 1j * im[None, :]).ravel()
-    if tau == 0.0:  # a quadratic: its two roots exactly
-        found = np.roots([z, z * a + k1 * k0 * a, k1 * k0 * a * z])
-    else:
-        found = _newton(starts, k1, k0 * a, a, z, tau)
-    found = found[np.isfinite(found)]
-    found = np.concatenate([found, np.conj(found)])
-    inside = (found.real >= -reach_rad_s) & (found.real <= 0.2 * reach_rad_s)
-    found = found[inside & (np.abs(found.imag) <= reach_rad_s)]
-    tol = 1e-7 * reach_rad_s
-    distinct: list[complex] = []
-    for s in found[np.argsort(found.real, kind="stable")]:
-        if all(abs(s - d) > tol for d in distinct):
-            distinct.append(complex(s.real, 0.0 if abs(s.imag) <= tol else s.imag))
-    return np.array(distinct, dtype=complex)
+    """Return the distinct roots of q in the box (both halves), sorted by real part.
+
+    The search is :func:`motorloop.verify.quasi_roots.loop_roots`'s (the studio's too).
+    """
+    roots = loop_roots(_loop(k1, k0, a, z, tau), 1.0, reach_rad_s)
+    return roots[np.argsort(roots.real, kind="stable")]
 
 
 def _rightmost(k1: float, k0: float, a: float, z: float, tau: float, reach: float) -> complex:
@@ -95,7 +74,7 @@ def crossing_gain(
     s = s_high
     for _ in range(100):  # Illinois (a safeguarded secant) on Re s(k1)
         k = hi - f_hi * (hi - lo) / (f_hi - f_lo)
-        s = complex(_newton(np.array([s]), k, k0 * a, a, z, tau)[0])
+        s = complex(newton(np.array([s]), _loop(k, k0, a, z, tau), np.ones((1, 1)), reach)[0, 0])
         if not np.isfinite(s):
             s = _rightmost(k, k0, a, z, tau, reach)
         f = s.real

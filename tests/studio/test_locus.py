@@ -10,8 +10,9 @@ from motorloop.controller import PIController
 from motorloop.loop import Loop
 from motorloop.model import FirstOrderPlant
 from motorloop.pid import PIDController
-from motorloop.studio.locus import loop_locus, loop_roots
+from motorloop.studio.locus import loop_locus
 from motorloop.verify.loop_engine import rational_loop
+from motorloop.verify.quasi_roots import loop_roots
 from motorloop.verify.rational import RationalLoop
 
 PLANT = FirstOrderPlant(18.52, 40.0, 0.0015)
@@ -20,15 +21,20 @@ PLANT = FirstOrderPlant(18.52, 40.0, 0.0015)
 @pytest.mark.parametrize("k1", [0.1, 3.0, 10.0, 30.0, 100.0])
 @pytest.mark.parametrize(("delay_s", "reach"), [(0.0015, 2000.0), (0.05, 300.0)])
 def test_the_pi_s_roots_with_a_delay_are_the_report_s_quasi_polynomial_roots(k1, delay_s, reach):
-    # reports/delay_locus.py solves the PI's q(s) = z s (s + a) + k1 k0 a (s + z) e^(-s tau)
-    # from its own coefficients; here the same roots come from the Loop's N and D.
+    # The Loop's N and D give roots of the PI's own q(s) = z s (s + a) + k1 k0 a (s + z)
+    # e^(-s tau), written here from its coefficients; the report's locus reads the same
+    # search from those coefficients, and finds the same roots.
     from motorloop.reports.delay_locus import quasi_roots
 
-    plant = FirstOrderPlant(18.52, 40.0, delay_s)
-    loop = RationalLoop.from_pi(PIController(1.0, 43.0), plant)
+    plant, z = FirstOrderPlant(18.52, 40.0, delay_s), 43.0
+    loop = RationalLoop.from_pi(PIController(1.0, z), plant)
     got = loop_roots(loop, k1, reach)
-    want = quasi_roots(k1, plant.k0, plant.a, 43.0, delay_s, reach)
     assert got.size >= 2
+    k0a = plant.k0 * plant.a
+    q = z * got * (got + plant.a) + k1 * k0a * (got + z) * np.exp(-got * delay_s)
+    size = np.abs(z * got * (got + plant.a)) + np.abs(k1 * k0a * (got + z) * np.exp(-got * delay_s))
+    assert np.all(np.abs(q) <= 1e-9 * size)
+    want = quasi_roots(k1, plant.k0, plant.a, z, delay_s, reach)
     key = lambda r: (round(r.real, 6), r.imag)  # noqa: E731 (conjugates in one order)
     assert_allclose(sorted(got, key=key), sorted(want, key=key), rtol=1e-9)
 
