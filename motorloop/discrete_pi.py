@@ -62,6 +62,7 @@ from motorloop import validate as v
 from motorloop.controller import PIController
 from motorloop.discretisation import AntiWindup, Discretisation
 from motorloop.errors import ParameterError
+from motorloop.forwarded import Forwarded
 from motorloop.limits import clamp_voltage
 from motorloop.pid import PIDController
 from motorloop.plain import named
@@ -711,15 +712,8 @@ class DiscretePIDGains:
             )
         object.__setattr__(self, "ad", ad)
 
-    @property
-    def sample_time_s(self) -> float:
-        """The loop period T in s."""
-        return self.pi.sample_time_s
-
-    @property
-    def method(self) -> Discretisation:
-        """The discretisation rule used."""
-        return self.pi.method
+    sample_time_s = Forwarded[float]("pi", "The loop period T in s.")
+    method = Forwarded[Discretisation]("pi", "The discretisation rule used.")
 
     def transfer_function(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the feedback path's C(q), u = -C(q) y (ascending in q): the loop's.
@@ -765,20 +759,14 @@ class DiscretePID:
         """
         return cls(gains if isinstance(gains, DiscretePIDGains) else DiscretePIDGains(gains))
 
-    @property
-    def integral(self) -> float:
-        """The integrator state I, V."""
-        return self.pi.integral
+    integral = Forwarded[float]("pi", "The integrator state I, V.")
 
     @property
     def derivative(self) -> float:
         """The derivative term's state D, V."""
         return self._state()[0]
 
-    @property
-    def saturated(self) -> bool:
-        """Whether the last output was clamped."""
-        return self.pi.saturated
+    saturated = Forwarded[bool]("pi", "Whether the last output was clamped.")
 
     def start(self, reference: float, measurement: float, applied_v: float) -> None:
         """Bumpless start: the first output (same reference and measurement) is ``applied_v``.

@@ -8,6 +8,7 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.display import RichDisplay
+from motorloop.forwarded import Forwarded
 from motorloop.loop import PlantKind
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.loop_margins import LoopFigures
@@ -78,25 +79,10 @@ class PIDDesign(RichDisplay):
     pi_note: str = ""
     """Why there is no PI to compare with (``comparison`` None), else ''."""
 
-    @property
-    def kp(self) -> float:
-        """Proportional gain in V s/rad."""
-        return self.controller.kp
-
-    @property
-    def ki(self) -> float:
-        """Integral gain in V/rad."""
-        return self.controller.ki
-
-    @property
-    def kd(self) -> float:
-        """Derivative gain in V s^2/rad."""
-        return self.controller.kd
-
-    @property
-    def tf(self) -> float:
-        """The derivative filter's time constant in s."""
-        return self.controller.tf
+    kp = Forwarded[float]("controller", "Proportional gain in V s/rad.")
+    ki = Forwarded[float]("controller", "Integral gain in V/rad.")
+    kd = Forwarded[float]("controller", "Derivative gain in V s^2/rad.")
+    tf = Forwarded[float]("controller", "The derivative filter's time constant in s.")
 
     def gain_over_pi(self) -> dict[str, Any] | None:
         """Return what the derivative bought over the PI and what it cost (None without a PI).

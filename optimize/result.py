@@ -7,6 +7,7 @@ from typing import Any
 
 from motorloop.controller import PIController
 from motorloop.display import RichPlot
+from motorloop.forwarded import Forwarded
 from motorloop.model import (
     FirstOrderPlant,
     MotorParameters,
@@ -62,15 +63,8 @@ class PIDesign(RichPlot):
     method: str = "nlp"
     """How the optimum was found: "closed form" (certified, no solver ran) or "nlp"."""
 
-    @property
-    def k1(self) -> float:
-        """Integral gain k1 = ki in V/rad."""
-        return self.controller.k1
-
-    @property
-    def z(self) -> float:
-        """The controller zero in rad/s."""
-        return self.controller.z
+    k1 = Forwarded[float]("controller", "Integral gain k1 = ki in V/rad.")
+    z = Forwarded[float]("controller", "The controller zero in rad/s.")
 
     def summary(self) -> dict[str, Any]:
         """Return the flat figures the CLI prints (gain_margin_db None when infinite)."""
