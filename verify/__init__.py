@@ -60,8 +60,7 @@ _HOME = {
     "SweepStudy": ".studies",
     "RootLocus": ".studies",
     "DelayStudy": ".studies",
-    "gain_sweep": ".studies",
-    "zero_sweep": ".studies",
+    "sweep": ".studies",
     "root_locus": ".studies",
     "delay_study": ".studies",
     "strategies": ".strategies",  # the Hypothesis strategies module itself

@@ -1,6 +1,6 @@
 """The guide's studies as data (questions 4.5 and 4.6); ``reports/`` draws them.
 
-- :func:`gain_sweep` and :func:`zero_sweep`: step metrics as k1 or z varies, next to the
+- :func:`sweep`: step metrics as k1 or z varies (``parameter=``), next to the
   crossover and the phase margin, so a report can show peak time against 1/w_c and
   overshoot against PM.
 - :func:`root_locus`: closed-loop poles, the roots of z s^2 + (z a + k0 a k1) s +
@@ -29,8 +29,7 @@ __all__ = [
     "SweepStudy",
     "RootLocus",
     "DelayStudy",
-    "gain_sweep",
-    "zero_sweep",
+    "sweep",
     "root_locus",
     "delay_study",
 ]
@@ -115,7 +114,22 @@ class DelayStudy:
     """Step metrics per delay."""
 
 
-def _sweep(parameter, values, plant, design, options, reference) -> SweepStudy:
+def sweep(
+    plant: FirstOrderPlant,
+    design: PIController,
+    values: Any,
+    *,
+    parameter: str = "k1",
+    options: SimulationOptions | None = None,
+    reference: Reference | None = None,
+) -> SweepStudy:
+    """Return the step metrics for each value of ``parameter`` ("k1" or "z"), the other held.
+
+    As :func:`root_locus`: k1 varies with z held at ``design.z``, or z with k1 held at
+    ``design.k1``.
+    """
+    if parameter not in ("k1", "z"):
+        raise ParameterError(f"sweep parameter must be 'k1' or 'z', got {parameter!r}")
     values = np.asarray(values, dtype=float)
     if values.ndim != 1 or values.size == 0 or np.any(~(values > 0)):
         raise ParameterError(f"{parameter} sweep needs a 1-D sequence of values > 0")
@@ -139,30 +153,6 @@ def _sweep(parameter, values, plant, design, options, reference) -> SweepStudy:
         out,
         u,
     )
-
-
-def gain_sweep(
-    plant: FirstOrderPlant,
-    design: PIController,
-    k1_values: Any,
-    *,
-    options: SimulationOptions | None = None,
-    reference: Reference | None = None,
-) -> SweepStudy:
-    """Return the step metrics for each k1 in ``k1_values``, z held at ``design.z``."""
-    return _sweep("k1", k1_values, plant, design, options, reference)
-
-
-def zero_sweep(
-    plant: FirstOrderPlant,
-    design: PIController,
-    z_values: Any,
-    *,
-    options: SimulationOptions | None = None,
-    reference: Reference | None = None,
-) -> SweepStudy:
-    """Return the step metrics for each z in ``z_values``, k1 held at ``design.k1``."""
-    return _sweep("z", z_values, plant, design, options, reference)
 
 
 def root_locus(

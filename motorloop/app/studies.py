@@ -315,7 +315,7 @@ def sweep_data(
     project: Project, inputs: DesignInputs, controller: Any, setting: LoopSetting
 ) -> SweepData:
     """Return the k1 and z sweeps of question 4.5, simulated in ``setting``."""
-    from motorloop.verify.studies import gain_sweep, zero_sweep
+    from motorloop.verify.studies import sweep
 
     exp, pi = project.experiments, controller
     options, reference = setting.options(0.0), setting.reference()
@@ -324,8 +324,8 @@ def sweep_data(
     from motorloop.reports.adapters import locus_data
 
     plant, loop = inputs.nominal, inputs.loop_plant
-    gains = gain_sweep(plant, pi, k1s, options=options, reference=reference)
-    zeros = zero_sweep(plant, pi, zs, options=options, reference=reference)
+    gains = sweep(plant, pi, k1s, parameter="k1", options=options, reference=reference)
+    zeros = sweep(plant, pi, zs, parameter="z", options=options, reference=reference)
     return SweepData(
         _sweep_cases(gains, loop, setting),
         _sweep_cases(zeros, loop, setting),

@@ -35,14 +35,13 @@ KNOWN_GAPS = {
     "motorloop.plant.run_device_loop",
     "motorloop.plant.run_host_loop",
     "motorloop.verify.delay_study",
-    "motorloop.verify.gain_sweep",
+    "motorloop.verify.sweep",
     "motorloop.verify.root_locus",
     "motorloop.verify.run_loop",
     "motorloop.verify.side_by_side",
     "motorloop.verify.simulate_batch",
     "motorloop.verify.simulate_motor",
     "motorloop.verify.verify_design",
-    "motorloop.verify.zero_sweep",
 }
 
 

@@ -1,10 +1,12 @@
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 from motorloop.controller import PIController
+from motorloop.errors import ParameterError
 from motorloop.model import FirstOrderPlant
 from motorloop.verify.options import SimulationOptions
-from motorloop.verify.studies import delay_study, gain_sweep, root_locus, zero_sweep
+from motorloop.verify.studies import delay_study, root_locus, sweep
 
 PLANT = FirstOrderPlant(18.52, 40.0)
 DESIGN = PIController(3.0, 20.0)
@@ -14,7 +16,7 @@ DELAYED = SimulationOptions(duration_s=1.0, delay_s=0.01)
 
 def test_gain_sweep_peak_time_falls_as_the_crossover_rises():
     # Guide question 4.5: underdamped designs (zero above the pole, 10 ms delay).
-    study = gain_sweep(PLANT, PIController(1.0, 80.0), [1.0, 2.0, 4.0, 8.0], options=DELAYED)
+    study = sweep(PLANT, PIController(1.0, 80.0), [1.0, 2.0, 4.0, 8.0], options=DELAYED)
     assert np.all(np.diff(study.crossover_rad_s) > 0)
     assert np.all(np.diff(study.metrics.peak_time_s) < 0)
     assert np.all(np.diff(study.metrics.u_peak) > 0)
@@ -27,7 +29,9 @@ def test_gain_sweep_peak_time_falls_as_the_crossover_rises():
 
 
 def test_zero_sweep_overshoot_grows_as_the_phase_margin_falls():
-    study = zero_sweep(PLANT, PIController(3.0, 20.0), [20.0, 40.0, 80.0, 160.0], options=DELAYED)
+    study = sweep(
+        PLANT, PIController(3.0, 20.0), [20.0, 40.0, 80.0, 160.0], parameter="z", options=DELAYED
+    )
     # The textbook link (lower PM, more overshoot) is a trend, not a law, for a PI whose
     # zero moves: rank correlation must be negative and the extremes ordered.
     pm, overshoot = study.phase_margin_deg, study.metrics.overshoot_percent
@@ -58,3 +62,8 @@ def test_delay_study_is_stable_up_to_the_margin():
         options=SimulationOptions(duration_s=2.0),
     )
     assert not beyond.stable[0]
+
+
+def test_sweep_refuses_a_parameter_it_cannot_vary():
+    with pytest.raises(ParameterError, match="'k1' or 'z'"):
+        sweep(PLANT, PIController(3.0, 20.0), [1.0, 2.0], parameter="kd")
