@@ -58,15 +58,11 @@ def configure_group(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--discretisation", **{**discretisation_choice(), "default": None})
     g.add_argument("--frd", nargs="+", metavar="FILE", help="design on measured points alone")
     g.add_argument("--freq-unit", help="unit of table frequencies: Hz or rad/s")
-    g.add_argument(
-        "--amplitude",
-        type=BOUNDS["amplitude"].arg(),
-        metavar="V",
-        help="input amplitude in V, if not logged",
-    )
-    g.add_argument(
-        "--hf-from", type=BOUNDS["hf-from"].arg(), metavar="W", help="HF barrier start in rad/s"
-    )
+    for flag, metavar, text in (
+        ("amplitude", "V", "input amplitude in V, if not logged"),
+        ("hf-from", "W", "HF barrier start in rad/s"),
+    ):
+        g.add_argument(f"--{flag}", type=BOUNDS[flag].arg(), metavar=metavar, help=text)
     g.add_argument(
         "--focus", metavar="WMIN:WMAX", help="enforce Ms and the disk margin only in this band"
     )

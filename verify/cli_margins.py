@@ -64,19 +64,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     deprecated_alias(parser, "--delay", "--dead-time", dest="dead_time", type=DELAY_S.arg())
     sampled = parser.add_argument_group("sampled loop")
-    sampled.add_argument(
-        "--sample-time",
-        type=BOUNDS["sample-time"].arg(),
-        metavar="T",
-        help="sample time in s; with --k0 --a --k1 --z also 1e-8 <= T a, T z <= 10",
-    )
-    sampled.add_argument(
-        "--computation-delay",
-        type=BOUNDS["computation-delay"].arg(),
-        metavar="S",
-        help="controller computation delay in s, any fraction of T (lab loop only; default "
-        f"0); with --dead-time at most {MAX_DELAY_SAMPLES} samples",
-    )
+    for flag, metavar, text in (
+        (
+            "sample-time",
+            "T",
+            "sample time in s; with --k0 --a --k1 --z also 1e-8 <= T a, T z <= 10",
+        ),
+        (
+            "computation-delay",
+            "S",
+            "controller computation delay in s, any fraction of T (lab loop only; default "
+            f"0); with --dead-time at most {MAX_DELAY_SAMPLES} samples",
+        ),
+    ):
+        sampled.add_argument(f"--{flag}", type=BOUNDS[flag].arg(), metavar=metavar, help=text)
     sampled.add_argument("--discretisation", **{**discretisation_choice(), "default": None})
     measured = parser.add_argument_group("measured frequency response")
     measured.add_argument("--frd", nargs="+", metavar="FILE", help="plant points: table or logs")
