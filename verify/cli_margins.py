@@ -117,7 +117,7 @@ def check_flags(args: argparse.Namespace) -> None:
 
     refuse_without(args, "--sample-time", SAMPLED_FLAGS, what="the sampled loop")
     refuse_without(args, "--frd", MEASURED_FLAGS, what="measured points")
-    from motorloop.flags import PID_FLAGS, controller_flags_given
+    from motorloop.flags import PID_FLAGS
 
     from .loop_files import wants_loop_files
 
@@ -127,17 +127,11 @@ def check_flags(args: argparse.Namespace) -> None:
             f"{pid[0]}: the PID's margins are the continuous loop's (--k0 --a --kp --ki ...) "
             "or the files' (--model --design); drop --frd/--sample-time"
         )
-    if wants_loop_files(args):
-        numbers = ("num", "den", "k0", "a")
-        given = [f"--{n.replace('_', '-')}" for n in numbers if getattr(args, n) is not None]
-        given += controller_flags_given(args)
-        if given:
-            raise ParameterError(f"--model/--design give the whole loop: drop {', '.join(given)}")
-        if args.frd is not None:
-            raise ParameterError(
-                "--frd is the measured plant, --model the modelled one: give --frd with "
-                "--k1 --z (the design's controller), or drop --frd"
-            )
+    if wants_loop_files(args) and args.frd is not None:
+        raise ParameterError(
+            "--frd is the measured plant, --model the modelled one: give --frd with "
+            "--k1 --z (the design's controller), or drop --frd"
+        )
 
 
 def loop_from_args(args: argparse.Namespace) -> RationalLoop:
@@ -152,7 +146,7 @@ def loop_from_args(args: argparse.Namespace) -> RationalLoop:
     if wants_loop_files(args):
         from .loop_engine import rational_loop
 
-        loop, _ = loop_from_files(args.model, args.design)
+        loop, _ = loop_from_files(args)
         return rational_loop(loop, extra_delay_s=args.dead_time)
 
     from motorloop.flags import controller_flags_given, controller_from_flags

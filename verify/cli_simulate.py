@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     from motorloop.controller import PIController
     from motorloop.errors import ParameterError
     from motorloop.fileio import check_output_file, write_text_atomic
-    from motorloop.flags import controller_flags_given, controller_from_flags
+    from motorloop.flags import controller_from_flags
     from motorloop.model import FirstOrderPlant
 
     from .loop_files import loop_from_files, wants_loop_files
@@ -140,15 +140,14 @@ def run(args: argparse.Namespace) -> int:
     )
     reference = Reference.step(args.reference)
     if wants_loop_files(args):
-        numbers = [f"--{n}" for n in ("k0", "a") if getattr(args, n) is not None]
-        numbers += controller_flags_given(args)
-        if numbers or args.bench:
-            drop = ", ".join(numbers + (["--bench"] if args.bench else []))
-            raise ParameterError(f"--model/--design give the whole loop: drop {drop}")
+        if args.bench:
+            raise ParameterError(
+                "--bench simulates the lab motor: drop --bench, or --model/--design"
+            )
         from .loop_engine import rational_loop, simulate_loop
         from .margin_engine import margins
 
-        loop, _ = loop_from_files(args.model, args.design)
+        loop, _ = loop_from_files(args)
         exact = margins(rational_loop(loop, extra_delay_s=args.dead_time + args.sensor_delay))
         result = simulate_loop(loop, options, reference=reference)
     else:

@@ -157,7 +157,7 @@ def _files_sampled(args: argparse.Namespace) -> tuple[DiscreteLoop, RationalLoop
     from .loop_engine import rational_loop, sampled_loop
     from .loop_files import loop_from_files
 
-    loop, _ = loop_from_files(args.model, args.design)
+    loop, _ = loop_from_files(args)
     sampled = dataclasses.replace(
         loop, implementation=None, sampling=Sampling(args.sample_time, _rule(args))
     )

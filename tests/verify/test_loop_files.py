@@ -6,6 +6,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from motorloop.cli import main
+from motorloop.controller import PIController
 from motorloop.defaults import LAB_MOTOR
 from motorloop.loop import Loop
 from motorloop.model import SecondOrderPlant
@@ -78,13 +79,59 @@ def test_simulate_a_recommended_second_order_model(tmp_path, capsys, motor_files
 
 
 @pytest.mark.parametrize(
-    ("extra", "fragment"),
-    [(["--k1", "1"], "drop --k1"), ([], "go together")],
+    ("argv", "fragment"),
+    [
+        (
+            ["--model", "M", "--design", "D", "--k1", "1"],
+            "--design gives the controller: drop --k1",
+        ),
+        (
+            ["--model", "M", "--k0", "18", "--k1", "3", "--z", "40"],
+            "--model gives the plant: drop --k0",
+        ),
+        (["--model", "M"], "give the controller: --design FILE"),
+        (["--design", "D"], "give the plant: --model FILE, or --k0 and --a"),
+        (["--design", "D", "--num", "1", "--den", "1 1"], "drop --num"),
+    ],
 )
-def test_half_a_loop_from_files_is_refused(motor_files, capsys, extra, fragment):
+@pytest.mark.parametrize("command", ["margins", "simulate"])
+def test_a_loop_with_a_part_missing_or_given_twice_is_refused(
+    motor_files, capsys, command, argv, fragment
+):
     motor, design = motor_files
-    argv = ["margins", "--model", str(motor), *extra]
-    if extra:
-        argv += ["--design", str(design)]
-    code, _, err = _run(capsys, *argv)
+    files = {"M": str(motor), "D": str(design)}
+    if command == "simulate" and "--num" in argv:
+        argv = argv[:2]  # simulate has no --num; its --design alone lacks the plant
+        fragment = "give the plant"
+    code, _, err = _run(capsys, command, *[files.get(a, a) for a in argv])
     assert code == 2 and len(err.strip().splitlines()) == 1 and fragment in err
+
+
+@pytest.mark.parametrize("controller", ["pi", "pid"])
+def test_a_design_file_on_the_numbers_plant_gives_the_figures_it_claims(
+    tmp_path, capsys, controller
+):
+    # design writes the file for k0, a (its default implementation delay in it); margins
+    # on --design FILE --k0 --a rebuilds that loop and must find the PM the design claims.
+    design = tmp_path / "design.json"
+    plant = ["--k0", "18.52", "--a", "40"]
+    assert main(["design", *plant, "--controller", controller, "-o", str(design)]) == 0
+    capsys.readouterr()
+    claimed = json.loads(design.read_text())
+    code, payload, err = _run(capsys, "margins", "--design", str(design), *plant)
+    assert code == 0 and err == ""
+    assert_allclose(payload["phase_margin_deg"], claimed["phase_margin_deg"], rtol=1e-6)
+    code, run, err = _run(capsys, "simulate", "--design", str(design), *plant, "--duration", "1")
+    assert code == 0 and err == "" and run["stable"]
+
+
+def test_a_model_file_with_gain_flags_is_the_loop_engine_on_that_plant(motor_files, capsys):
+    from motorloop.identify.loadmodel import load_model
+    from motorloop.verify.loop_engine import rational_loop
+    from motorloop.verify.margin_engine import margins
+
+    motor, _ = motor_files
+    code, payload, err = _run(capsys, "margins", "--model", str(motor), "--k1", "2", "--z", "30")
+    assert code == 0 and err == ""
+    direct = margins(rational_loop(Loop(load_model(motor).plant, PIController(2.0, 30.0))))
+    assert_allclose(payload["phase_margin_deg"], direct.phase_margin_deg, rtol=1e-9)
