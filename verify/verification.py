@@ -43,7 +43,6 @@ __all__ = [
     "VerificationReport",
     "verify_design",
     "spec_margins",
-    "loop_spec_margins",
     "spec_met",
     "spec_required",
 ]
@@ -180,27 +179,6 @@ class VerificationReport(RichDisplay):
 def spec_margins(
     k0: Any,
     a: Any,
-    controller: PIController,
-    specs: Specs,
-    *,
-    semantics: Semantics,
-    dead_time_s: float = 0.0,
-) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Return {spec: (value, margin)} for plants (k0, a), margins >= 0 where met.
-
-    The plant's own dead time is part of the plant, so it is in every loop. ``lab``
-    measures GM and PM without the spec's extra delay, ``robust`` with it. The delay
-    spec's value is the extra delay the loop tolerates beyond the dead time (the delay
-    margin), required to be at least ``specs.delay_s`` with the loop stable there.
-    """
-    return loop_spec_margins(
-        k0, a, controller.k1, controller.z, specs, semantics=semantics, dead_time_s=dead_time_s
-    )
-
-
-def loop_spec_margins(
-    k0: Any,
-    a: Any,
     k1: Any,
     z: Any,
     specs: Specs,
@@ -208,7 +186,16 @@ def loop_spec_margins(
     semantics: Semantics,
     dead_time_s: Any = 0.0,
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Return :func:`spec_margins` for broadcast arrays of plants and PI gains (k1, z)."""
+    """Return {spec: (value, margin)} for plants (k0, a) and PI gains (k1, z), >= 0 where met.
+
+    The arguments broadcast: one PI over a grid of plants, or a row of gains each over
+    its own plants (the fleet).
+
+    The plant's own dead time is part of the plant, so it is in every loop. ``lab``
+    measures GM and PM without the spec's extra delay, ``robust`` with it. The delay
+    spec's value is the extra delay the loop tolerates beyond the dead time (the delay
+    margin), required to be at least ``specs.delay_s`` with the loop stable there.
+    """
     h = specs.hf_factor
     own = pi_loop_margins(k0, a, k1, z, dead_time_s, hf_factor=h)
     delayed = pi_loop_margins(k0, a, k1, z, dead_time_s + specs.delay_s, hf_factor=h)
@@ -273,7 +260,9 @@ def verify_design(
     box = box or UncertaintyBox.nominal(plant)
     mode = Semantics(semantics or specs.semantics)
     k0, a = _grid(box, grid_points)
-    tables = spec_margins(k0, a, controller, specs, semantics=mode, dead_time_s=plant.delay_s)
+    tables = spec_margins(
+        k0, a, controller.k1, controller.z, specs, semantics=mode, dead_time_s=plant.delay_s
+    )
     names = list(tables)
     checks = [_worst(name, tables[name], k0, a, specs) for name in names]
     counter = _grid_counterexample(tables, k0, a, specs)
@@ -282,7 +271,9 @@ def verify_design(
         counter = found
     for point in seen:
         pk0, pa = np.array([point[0]]), np.array([point[1]])
-        extra = spec_margins(pk0, pa, controller, specs, semantics=mode, dead_time_s=plant.delay_s)
+        extra = spec_margins(
+            pk0, pa, controller.k1, controller.z, specs, semantics=mode, dead_time_s=plant.delay_s
+        )
         for i, name in enumerate(names):
             candidate = _worst(name, extra[name], pk0, pa, specs)
             if candidate.worst_margin < checks[i].worst_margin:
@@ -381,7 +372,8 @@ def _hypothesis_search(
         tables = spec_margins(
             np.array([k0]),
             np.array([a]),
-            controller,
+            controller.k1,
+            controller.z,
             specs,
             semantics=mode,
             dead_time_s=dead_time_s,

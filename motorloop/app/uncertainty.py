@@ -60,8 +60,9 @@ def uncertainty_data(inputs: DesignInputs, controller: Any, report: Any) -> Unce
     a = np.array([c[1] for c in box.corners()])
     dead = inputs.loop_plant.delay_s
     tables = spec_margins(
-        k0, a, controller, inputs.specs, semantics=report.semantics, dead_time_s=dead
-    )
+        k0, a, controller.k1, controller.z, inputs.specs, semantics=report.semantics,
+        dead_time_s=dead,
+    )  # fmt: skip
     corners = tuple(
         CornerMargins(float(k0[i]), float(a[i]), {n: float(v[0][i]) for n, v in tables.items()})
         for i in range(k0.size)

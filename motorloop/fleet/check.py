@@ -3,7 +3,7 @@
 Every motor's box [k0_lo, k0_hi] x [a_lo, a_hi] is covered by a grid of
 ``grid_points`` x ``grid_points`` plants (corners included), with the motor's dead time
 in every loop, and each spec is judged by the verifier's own rules
-(:func:`motorloop.verify.verification.loop_spec_margins`, :func:`~motorloop.verify.
+(:func:`motorloop.verify.verification.spec_margins`, :func:`~motorloop.verify.
 properties.spec_met`), which share no code with the optimiser. The fleet skips the
 per-motor Hypothesis search of ``motorloop verify``: the grid is the fleet's check.
 """
@@ -51,7 +51,7 @@ def check_boxes(
     >>> bool(check.passed["pm"][0])
     True
     """
-    from motorloop.verify.verification import loop_spec_margins, spec_met
+    from motorloop.verify.verification import spec_margins, spec_met
 
     s = np.linspace(0.0, 1.0, grid_points)
     sk, sa = (x.ravel()[None, :] for x in np.meshgrid(s, s, indexing="ij"))
@@ -63,7 +63,7 @@ def check_boxes(
     margin = {n: np.full(plants.size, np.nan) for n in SPEC_NAMES}
     passed = {n: np.zeros(plants.size, dtype=bool) for n in SPEC_NAMES}
     if rows.size:
-        tables = loop_spec_margins(
+        tables = spec_margins(
             k0[rows], a[rows], k1[rows, None], z[rows, None], specs,
             semantics=specs.semantics, dead_time_s=plants.delay_s[rows, None],
         )  # fmt: skip
