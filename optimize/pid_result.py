@@ -12,6 +12,7 @@ from motorloop.forwarded import Forwarded
 from motorloop.loop import PlantKind
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.loop_margins import LoopFigures
+from motorloop.optimize.result import design_summary
 from motorloop.pid import PIDController
 from motorloop.specs import Specs
 
@@ -118,27 +119,9 @@ class PIDDesign(RichDisplay):
 
     def summary(self) -> dict[str, Any]:
         """Return the flat figures the CLI prints (gain_margin_db None when infinite)."""
-        f = self.figures
-        from motorloop.serialize import controller_document
-
-        data: dict[str, Any] = {
-            "controller": controller_document(self.controller),
-            "kp": self.kp,
-            "ki": self.ki,
-            "kd": self.kd,
-            "tf": self.tf,
-            **f.spec_dict(),
-            "energy_v2_s": f.energy_v2_s,
-            "control_peak_v": self.control_peak_v,
-            "binding": list(self.binding),
-            "semantics": self.specs.semantics.value,
-            "objective": self.objective.value,
-            "safety": self.safety,
-            "status": self.status,
-            "iterations": self.iterations,
-            "method": self.method,
-            "hf_barrier_rad_s": self.barrier_rad_s,
-        }
+        gains = {"kp": self.kp, "ki": self.ki, "kd": self.kd, "tf": self.tf}
+        data = design_summary(self, gains, self.barrier_rad_s)
+        data["control_peak_v"] = self.control_peak_v
         if math.isfinite(self.sensitivity_peak):
             data["sensitivity_peak"] = self.sensitivity_peak
         if math.isfinite(self.disk_alpha):
@@ -148,8 +131,6 @@ class PIDDesign(RichDisplay):
             data["over_pi"] = over
         else:
             data["no_pi"] = self.pi_note or "no PI meets these specs"
-        if self.worst_case is not None:
-            data["worst_case"] = self.worst_case.spec_dict()
         return data
 
     def to_document(self, *, implementation_delay: Any = None) -> dict[str, Any]:

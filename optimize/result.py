@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from motorloop.controller import PIController
 from motorloop.display import RichPlot
@@ -19,7 +19,7 @@ from motorloop.optimize.encode import Objective
 from motorloop.optimize.loop_margins import LoopFigures
 from motorloop.specs import Specs
 
-__all__ = ["PIDesign"]
+__all__ = ["PIDesign", "design_summary"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,27 +68,9 @@ class PIDesign(RichPlot):
 
     def summary(self) -> dict[str, Any]:
         """Return the flat figures the CLI prints (gain_margin_db None when infinite)."""
-        f = self.figures
-        from motorloop.serialize import controller_document
-
-        data: dict[str, Any] = {
-            "controller": controller_document(self.controller),
-            "k1": self.k1,
-            "z": self.z,
-            "kp": self.controller.kp,
-            "ki": self.controller.ki,
-            **f.spec_dict(),
-            "energy_v2_s": f.energy_v2_s,
-            "binding": list(self.binding),
-            "multipliers": dict(self.multipliers),
-            "semantics": self.specs.semantics.value,
-            "objective": self.objective.value,
-            "safety": self.safety,
-            "status": self.status,
-            "iterations": self.iterations,
-            "method": self.method,
-            "hf_barrier_rad_s": self.specs.hf_factor * lab_pole_rad_s(self.plant),
-        }
+        gains = {"k1": self.k1, "z": self.z, "kp": self.controller.kp, "ki": self.controller.ki}
+        data = design_summary(self, gains, self.specs.hf_factor * lab_pole_rad_s(self.plant))
+        data["multipliers"] = dict(self.multipliers)
         if not isinstance(self.plant, FirstOrderPlant):
             how = "L neglected" if isinstance(self.plant, MotorParameters) else "s^2 dropped"
             data["lab_pole"] = (
@@ -98,7 +80,6 @@ class PIDesign(RichPlot):
         if self.model_used:
             data["model_used"] = self.model_used
         if self.worst_case is not None:
-            data["worst_case"] = self.worst_case.spec_dict()
             data["box"] = {k: list(v) for k, v in self.box.items()}
         return data
 
@@ -121,3 +102,58 @@ class PIDesign(RichPlot):
         if implementation_delay is not None:
             doc["implementation_delay"] = implementation_delay.to_dict()
         return doc
+
+
+class _Designed(Protocol):
+    """What every design record holds that its summary prints."""
+
+    @property
+    def controller(self) -> Any: ...
+    @property
+    def figures(self) -> LoopFigures: ...
+    @property
+    def specs(self) -> Specs: ...
+    @property
+    def objective(self) -> Objective: ...
+    @property
+    def safety(self) -> float: ...
+    @property
+    def binding(self) -> tuple[str, ...]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def worst_case(self) -> LoopFigures | None: ...
+
+
+def design_summary(
+    design: _Designed, gains: dict[str, float], barrier_rad_s: float
+) -> dict[str, Any]:
+    """Return the figures every design's summary prints (PI and PID), its gains after the kind.
+
+    ``gains`` are the controller's own (the PI's k1, z, kp, ki; the PID's kp, ki, kd, tf);
+    ``barrier_rad_s`` is where the HF barrier starts.
+    """
+    from motorloop.serialize import controller_document
+
+    f = design.figures
+    data: dict[str, Any] = {
+        "controller": controller_document(design.controller),
+        **gains,
+        **f.spec_dict(),
+        "energy_v2_s": f.energy_v2_s,
+        "binding": list(design.binding),
+        "semantics": design.specs.semantics.value,
+        "objective": design.objective.value,
+        "safety": design.safety,
+        "status": design.status,
+        "iterations": design.iterations,
+        "method": design.method,
+        "hf_barrier_rad_s": barrier_rad_s,
+    }
+    if design.worst_case is not None:
+        data["worst_case"] = design.worst_case.spec_dict()
+    return data
