@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 from motorloop.controller import PIController
 from motorloop.display import RichPlot
@@ -18,6 +18,9 @@ from motorloop.model import (
 from motorloop.optimize.encode import Objective
 from motorloop.optimize.loop_margins import LoopFigures
 from motorloop.specs import Specs
+
+if TYPE_CHECKING:
+    from motorloop.optimize.pid_result import PIDDesign
 
 __all__ = ["PIDesign", "design_summary"]
 
@@ -104,33 +107,8 @@ class PIDesign(RichPlot):
         return doc
 
 
-class _Designed(Protocol):
-    """What every design record holds that its summary prints."""
-
-    @property
-    def controller(self) -> Any: ...
-    @property
-    def figures(self) -> LoopFigures: ...
-    @property
-    def specs(self) -> Specs: ...
-    @property
-    def objective(self) -> Objective: ...
-    @property
-    def safety(self) -> float: ...
-    @property
-    def binding(self) -> tuple[str, ...]: ...
-    @property
-    def status(self) -> str: ...
-    @property
-    def iterations(self) -> int: ...
-    @property
-    def method(self) -> str: ...
-    @property
-    def worst_case(self) -> LoopFigures | None: ...
-
-
 def design_summary(
-    design: _Designed, gains: dict[str, float], barrier_rad_s: float
+    design: PIDesign | PIDDesign, gains: dict[str, float], barrier_rad_s: float
 ) -> dict[str, Any]:
     """Return the figures every design's summary prints (PI and PID), its gains after the kind.
 
