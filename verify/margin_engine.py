@@ -163,26 +163,26 @@ class Margins(HeadlineMargins, RichDisplay):
             **self.headline_dict(),
             "stable": self.stable,
             "rhp_poles": self.rhp_poles,
-            "all_gain_crossovers": [
-                {
-                    "frequency_rad_s": c.frequency_rad_s,
-                    "phase_margin_deg": c.phase_margin_deg,
-                    "delay_margin_s": c.delay_margin_s,
-                }
-                for c in self.gain_crossovers[:LISTED_CROSSOVERS]
-            ],
-            "gain_crossovers_left_out": max(0, len(self.gain_crossovers) - LISTED_CROSSOVERS),
-            "all_phase_crossovers": [
-                {
-                    "frequency_rad_s": c.frequency_rad_s,
-                    "gain_margin": c.gain_margin,
-                    "gain_margin_db": c.gain_margin_db,
-                }
-                for c in self.phase_crossovers[:LISTED_CROSSOVERS]
-            ],
-            "phase_crossovers_left_out": max(0, len(self.phase_crossovers) - LISTED_CROSSOVERS),
+            **_listed(
+                "gain_crossovers",
+                self.gain_crossovers,
+                ("frequency_rad_s", "phase_margin_deg", "delay_margin_s"),
+            ),
+            **_listed(
+                "phase_crossovers",
+                self.phase_crossovers,
+                ("frequency_rad_s", "gain_margin", "gain_margin_db"),
+            ),
             "loop": self.loop.to_dict(),
         }
+
+
+def _listed(name: str, items: tuple[Any, ...], fields: tuple[str, ...]) -> dict[str, Any]:
+    """Return ``all_<name>`` (the first :data:`LISTED_CROSSOVERS`) and ``<name>_left_out``."""
+    return {
+        f"all_{name}": [{f: getattr(c, f) for f in fields} for c in items[:LISTED_CROSSOVERS]],
+        f"{name}_left_out": max(0, len(items) - LISTED_CROSSOVERS),
+    }
 
 
 def _db(ratio: float) -> float:
