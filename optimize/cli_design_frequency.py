@@ -167,9 +167,17 @@ def _plant(args: argparse.Namespace) -> tuple[Any, Any]:
     from motorloop.model import FirstOrderPlant
 
     if args.model is not None:
+        from motorloop.identify.loadmodel import load_model
         from motorloop.optimize.box import PlantBox
         from motorloop.optimize.plants import read_model_file
 
+        model = load_model(args.model)  # the one rule: the plant design would take
+        if not isinstance(model.plant, FirstOrderPlant):
+            raise DataError(
+                f"{args.model}: the model is {model.source}, and --ms-max, --disk-margin and "
+                "--sample-time design on a first-order plant only: drop them to design on "
+                "this model (GM, PM, HF, delay), or give a first-order model file"
+            )
         plant, ci95 = read_model_file(args.model)
         box = None if ci95 is None else PlantBox(plant, tuple(ci95["k0"]), tuple(ci95["a"]))
         return plant, box

@@ -144,3 +144,19 @@ def test_focus_band_limits_where_ms_is_enforced(capsys):
     band = _json(capsys, [*base, "--focus", "1:30"])
     assert full["sensitivity_peak"] <= 1.3 * (1 + 1e-9) and "ms" in full["binding"]
     assert band["sensitivity_peak_rad_s"] <= 30.0 and band["k1"] > full["k1"]
+
+
+@pytest.mark.parametrize(
+    "flag", [["--ms-max", "1.6"], ["--disk-margin", "0.5"], ["--sample-time", "0.005"]]
+)
+def test_the_grid_synthesis_on_a_motor_file_names_the_model_and_the_way_on(tmp_path, capsys, flag):
+    # The file's model is the full motor model (design designs on it without these flags);
+    # the grid synthesis is first order only, and said "FirstOrderPlant is missing k0, a".
+    from motorloop.defaults import LAB_MOTOR
+
+    motor = tmp_path / "motor.json"
+    motor.write_text(json.dumps(LAB_MOTOR.symbol_values()))
+    assert main(["design", "--model", str(motor), *flag]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "full model" in err and "first-order plant only" in err
+    assert main(["design", "--model", str(motor)]) == 0  # the way on the message names
