@@ -29,6 +29,7 @@ from motorloop.fleet.check import SPEC_NAMES, BoxCheck, check_boxes
 from motorloop.fleet.columns import PlantColumns
 from motorloop.fleet.config import FleetConfig
 from motorloop.fleet.robust import DESIGN_FIELDS, RowDesigns, design_over_boxes
+from motorloop.fleet.second_order import SecondOrderColumns, design_second_order_rows
 from motorloop.fleet.sources import Partition, SourceKind, load_partition
 
 __all__ = [
@@ -61,7 +62,9 @@ class PartitionOutcome:
     """Whether the rows were already stored by an earlier run."""
 
 
-def partition_key(part: Partition, config: FleetConfig, plants: PlantColumns | None) -> str:
+def partition_key(
+    part: Partition, config: FleetConfig, plants: PlantColumns | SecondOrderColumns | None
+) -> str:
     """Hash the partition's content with the settings and the version.
 
     Simulated fleets hash their URL and index range (the motors are a pure function of
@@ -156,13 +159,18 @@ def read_part(path: Path) -> Any:
 SPLIT_BUDGET = 64
 
 
-def design_partition(plants: PlantColumns, config: FleetConfig) -> Any:
+def design_partition(plants: PlantColumns | SecondOrderColumns, config: FleetConfig) -> Any:
     """Return the result rows (a ``pyarrow.Table``) of designing and checking ``plants``.
+
+    A second-order table's rows are designed and checked one by one
+    (:func:`~motorloop.fleet.second_order.design_second_order_rows`).
 
     A batch whose design fails as a whole is split in halves, each designed on its own,
     so that the rows that make it fail get the error and the others their designs; after
     :data:`SPLIT_BUDGET` failed batches the rows still undecided get the error.
     """
+    if isinstance(plants, SecondOrderColumns):
+        return design_second_order_rows(plants, config)
     errors = list(plants.errors)
     rows = np.flatnonzero([e is None for e in errors])
     designs = RowDesigns.empty(plants.size)

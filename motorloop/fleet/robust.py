@@ -20,7 +20,7 @@ from motorloop.fleet.columns import PlantColumns
 from motorloop.fleet.config import FleetConfig
 from motorloop.specs import Specs
 
-__all__ = ["RowDesigns", "design_rows", "design_over_boxes", "DESIGN_FIELDS"]
+__all__ = ["RowDesigns", "design_rows", "design_over_boxes", "tightened_specs", "DESIGN_FIELDS"]
 
 #: The design figures stored per motor (nan where there is no design).
 DESIGN_FIELDS = (
@@ -88,7 +88,7 @@ def design_over_boxes(
         failing = _failing(rows, designs, check)
         if failing.size == 0:
             break
-        specs = _tightened(specs, check, failing)
+        specs = tightened_specs(specs, check.margin, failing)
         trial = design_rows(plants, failing, specs, config)
         designs.take(trial, failing[np.isfinite(trial.values["k1"][failing])], round_)
         check = _check(plants, designs, config)
@@ -105,14 +105,14 @@ def _failing(rows: np.ndarray, designs: RowDesigns, check: BoxCheck) -> np.ndarr
     return rows[~passed & np.isfinite(designs.values["k1"][rows])]
 
 
-def _tightened(specs: Specs, check: BoxCheck, failing: np.ndarray) -> Specs:
+def tightened_specs(specs: Specs, margins: dict[str, np.ndarray], failing: np.ndarray) -> Specs:
     """Tighten each spec that some failing row misses by 1.1 times the worst shortfall.
 
     Each tightened spec stays inside its range (:attr:`Specs.BOUNDS`): a row too far off
     makes the next round infeasible for the failing rows (they keep their designs and
     fail), never an error for the whole batch.
     """
-    short = {s: max(0.0, -float(np.nanmin(check.margin[s][failing]))) * _GROW for s in SPEC_NAMES}
+    short = {s: max(0.0, -float(np.nanmin(margins[s][failing]))) * _GROW for s in SPEC_NAMES}
     b = Specs.BOUNDS
     return replace(
         specs,

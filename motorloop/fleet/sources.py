@@ -26,11 +26,14 @@ import numpy as np
 from motorloop.errors import DataError
 from motorloop.fleet.columns import PlantColumns
 from motorloop.fleet.csvtable import MAX_PARTITIONS, plan_csv, read_csv_rows
+from motorloop.fleet.second_order import SECOND_ORDER_COLUMNS, SecondOrderColumns
 
 __all__ = ["SourceKind", "Partition", "plan_partitions", "load_partition", "TABLE_COLUMNS"]
 
 #: The numeric columns a plant table may have (k0 and a are required).
 TABLE_COLUMNS = ("k0", "a", "delay_s", "k0_lo", "k0_hi", "a_lo", "a_hi")
+#: Every column a table's reader takes (the second-order fleet's too, and the ids).
+_READ = (*TABLE_COLUMNS, *SECOND_ORDER_COLUMNS, "id")
 _LOG_SUFFIXES = (".csv", ".tsv", ".txt", ".mat", ".npz")
 
 
@@ -148,7 +151,13 @@ def _require_columns(path: Path, names: list[str] | tuple[str, ...]) -> None:
     twice = sorted({n for n in names if n and names.count(n) > 1})
     if twice:
         raise DataError(f"{path}: the plant table has column {', '.join(twice)} more than once")
-    missing = {"k0", "a"} - set(names)
+    second = {"p1", "p2"} & set(names)
+    if second and "a" in names:
+        raise DataError(
+            f"{path}: the plant table has a (first order) and {', '.join(sorted(second))} "
+            "(second order): give k0 and a, or k0, p1 and p2"
+        )
+    missing = ({"k0", "p1", "p2"} if second else {"k0", "a"}) - set(names)
     if not missing:
         return
     found = ", ".join(repr(n) for n in names[:8]) + (", ..." if len(names) > 8 else "")
@@ -160,7 +169,8 @@ def _require_columns(path: Path, names: list[str] | tuple[str, ...]) -> None:
         )
     raise DataError(
         f"{path}: the plant table needs columns k0 and a (optionally delay_s, id, "
-        f"k0_lo, k0_hi, a_lo, a_hi); missing {', '.join(sorted(missing))}; found {found}{hint}"
+        f"k0_lo, k0_hi, a_lo, a_hi), or k0, p1 and p2 for second-order motors; missing "
+        f"{', '.join(sorted(missing))}; found {found}{hint}"
     )
 
 
@@ -185,7 +195,9 @@ def _csv_partitions(path: Path, size: int) -> list[Partition]:
     ]
 
 
-def load_partition(part: Partition, *, fit_dead_time: bool = False) -> PlantColumns:
+def load_partition(
+    part: Partition, *, fit_dead_time: bool = False
+) -> PlantColumns | SecondOrderColumns:
     """Load one partition's motors (identifying each step log of a log partition)."""
     if part.kind is SourceKind.SIM:
         from motorloop.fleet.simulated import parse_sim, simulated_plants
@@ -211,7 +223,7 @@ def _read_table(part: Partition):  # noqa: ANN202 - a pyarrow.Table
         import pyarrow.parquet as pq
 
         handle = pq.ParquetFile(part.source)
-        names = [c for c in handle.schema_arrow.names if c in (*TABLE_COLUMNS, "id")]
+        names = [c for c in handle.schema_arrow.names if c in _READ]
         return _row_range(handle, names, part.start, part.stop), [None] * part.size
     rows, errors = read_csv_rows(part.source, part.byte_range, len(part.columns))
     if len(rows) != part.size:
@@ -219,7 +231,7 @@ def _read_table(part: Partition):  # noqa: ANN202 - a pyarrow.Table
             f"{part.source}: rows {part.start + 1}-{part.stop} changed while the fleet ran; "
             "run it again on a file that is not being written"
         )
-    wanted = [(j, n) for j, n in enumerate(part.columns) if n in (*TABLE_COLUMNS, "id")]
+    wanted = [(j, n) for j, n in enumerate(part.columns) if n in _READ]
     cells = {n: [None if r is None else r[j] for r in rows] for j, n in wanted}
     table = pa.table({n: pa.array(v, pa.string()) for n, v in cells.items()})
     return table, [None if e is None else f"row {part.start + i + 1}: {e}" for i, e in
@@ -241,17 +253,24 @@ def _row_range(handle, names: list[str], start: int, stop: int):  # noqa: ANN001
     return pa.concat_tables(tables)
 
 
-def _table_columns(table, part: Partition, errors: list[str | None]) -> PlantColumns:  # noqa: ANN001
-    """Convert a table's columns to floats row by row where needed; bad cells are errors."""
+def _table_columns(
+    table, part: Partition, errors: list[str | None]
+) -> PlantColumns | SecondOrderColumns:  # noqa: ANN001, E501
+    """Convert a table's columns to floats row by row where needed; bad cells are errors.
+
+    A table with ``p1`` and ``p2`` is a second-order fleet (:mod:`.second_order`).
+    """
+    second = "p1" in table.column_names
     values, absent = {}, {}
-    for name in TABLE_COLUMNS:
+    for name in SECOND_ORDER_COLUMNS if second else TABLE_COLUMNS:
         if name in table.column_names:
             values[name], absent[name] = _floats(table.column(name), name, errors)
     if "id" in table.column_names:
         ids = tuple("" if x is None else str(x) for x in table.column("id").to_pylist())
     else:
         ids = tuple(f"row-{i}" for i in range(part.start + 1, part.stop + 1))
-    return PlantColumns.from_values(ids, values, errors, absent=absent)
+    kind = SecondOrderColumns if second else PlantColumns
+    return kind.from_values(ids, values, errors, absent=absent)
 
 
 def _floats(column, name: str, errors: list[str | None]) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
