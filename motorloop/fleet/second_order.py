@@ -23,6 +23,7 @@ reduction's pole, where the HF barrier stands; ``a_lo``/``a_hi`` are nan) and ``
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -120,6 +121,12 @@ class SecondOrderColumns:
 def _row_problem(col: dict[str, np.ndarray], i: int) -> str | None:
     from motorloop.model import SecondOrderPlant
 
+    bounds = SecondOrderPlant.BOUNDS  # a table's values are a user's: the model's ranges
+    for key in SECOND_ORDER_COLUMNS:
+        bound = bounds[key.partition("_")[0] if key != "delay_s" else key]
+        value = float(col[key][i])
+        if not (math.isfinite(value) and bound.contains(value)):
+            return f"{key} = {value:g} must be {bound.text()}"
     k0, p1, p2, delay = (float(col[k][i]) for k in ("k0", "p1", "p2", "delay_s"))
     try:
         SecondOrderPlant(k0, p1, p2, delay)
@@ -127,8 +134,13 @@ def _row_problem(col: dict[str, np.ndarray], i: int) -> str | None:
         return f"plant: {err}"
     for p in _VARYING:
         lo, hi, value = col[f"{p}_lo"][i], col[f"{p}_hi"][i], col[p][i]
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= value <= hi):
+        if not lo <= value <= hi:
             return f"confidence interval must hold the plant: {p} {value:g} in [{lo:g}, {hi:g}]"
+    if col["p1_hi"][i] > col["p2_lo"][i]:  # every plant of the box a SecondOrderPlant
+        return (
+            f"the box must keep p1 <= p2: p1_hi = {col['p1_hi'][i]:g} exceeds "
+            f"p2_lo = {col['p2_lo'][i]:g}"
+        )
     return None
 
 

@@ -103,3 +103,18 @@ def test_a_mixed_or_short_header_is_refused_in_one_line(tmp_path, capsys, header
     assert main([*argv, "--workers", "0"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and fragment in err
+
+
+def test_values_outside_the_model_s_ranges_are_row_errors_not_a_crash(tmp_path, capsys):
+    # 1e300 passed the plant's own check, and its first-order pole overflowed: exit 2
+    table = "id,k0,p1,p2,p2_lo\nhuge,18.5,1e300,2e300,\nzero,18.5,0,200,\n"
+    table += "nanbox,18.5,40,200,nan\nbelow,18.5,40,200,1e-3\n"
+    (tmp_path / "plants.csv").write_text(table, encoding="utf-8")
+    out = tmp_path / "r.parquet"
+    argv = ["fleet", str(tmp_path / "plants.csv"), "-o", str(out), "--workers", "0"]
+    assert main([*argv, "--json"]) == 1
+    errors = {r["id"]: r["error"] for r in pq.read_table(out).to_pylist()}
+    assert errors["huge"].startswith("p1 = 1e+300 must be in")
+    assert errors["zero"].startswith("p1 = 0 must be in")
+    assert errors["nanbox"].startswith("p2_lo = nan must be in")
+    assert "the box must keep p1 <= p2" in errors["below"]
