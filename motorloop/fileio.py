@@ -97,6 +97,28 @@ def _reason(err: OSError) -> str:
     return (err.strerror or type(err).__name__).lower()
 
 
+def read_user_text(path: str | os.PathLike[str], *, what: str = "file") -> str:
+    """Return a user's UTF-8 text file, or raise one line naming the file and the problem.
+
+    Raises
+    ------
+    DataError
+        ``<path>: no such <what>; check the path``, or ``<path>: cannot read the <what>
+        (<reason>)``, the reason the system's or "not UTF-8 text".
+    """
+    from motorloop.errors import DataError
+
+    target = Path(path)
+    try:
+        return target.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DataError(f"{target}: no such {what}; check the path") from None
+    except OSError as err:
+        raise DataError(f"{target}: cannot read the {what} ({_reason(err)})") from err
+    except UnicodeDecodeError as err:
+        raise DataError(f"{target}: cannot read the {what} (not UTF-8 text)") from err
+
+
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically and return the path.
 

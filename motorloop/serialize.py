@@ -229,13 +229,10 @@ def read_document(path: str | Path) -> dict[str, Any]:
     """Read a JSON or TOML file (by suffix) into a dict, with clear errors."""
     import tomllib
 
+    from motorloop.fileio import read_user_text
+
     target = Path(path)
-    try:
-        text = target.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError(f"{target}: no such file; check the path") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise DataError(f"{target}: cannot read ({err})") from err
+    text = read_user_text(target)
     try:
         if target.suffix.lower() == ".toml":
             data: Any = tomllib.loads(text)

@@ -359,14 +359,10 @@ def read_plants_csv(path: str | Path) -> list[FirstOrderPlant]:
     DataError
         If the file is missing, lacks a column, or a value is not a number.
     """
+    from motorloop.fileio import read_user_text
+
     target = Path(path)
-    try:
-        text = target.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError(f"{target}: no such plants CSV; check the path") from None
-    except (OSError, UnicodeDecodeError) as err:
-        reason = getattr(err, "strerror", None) or "not UTF-8 text"
-        raise DataError(f"{target}: cannot read the plants CSV ({reason.lower()})") from err
+    text = read_user_text(target, what="plants CSV")
     from motorloop.identify.tabular import header_delimiter
 
     # a European Excel writes ';' between fields: read the delimiter the header uses
