@@ -3,9 +3,18 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 from _harness import Figure, paired_times_s
+
+
+def _per_loop(
+    name: str, ours: Callable[[], object], theirs: Callable[[], object], loops: int, note: str
+) -> Figure:
+    """Time ``ours`` and the baseline ``theirs`` side by side, each over ``loops`` loops: s/loop."""
+    ours_s, base_s = paired_times_s(ours, theirs, repeat=3)
+    return Figure(name, ours_s / loops, "s/loop", base_s / loops, base_s / ours_s, note)
 
 
 def _discrete() -> Figure:
@@ -27,16 +36,14 @@ def _discrete() -> Figure:
             for s in systems:
                 control.stability_margins(s)
 
-        ours, base = paired_times_s(lambda: [discrete_margins(x) for x in loops], theirs, repeat=3)
-    return Figure(
-        "verify.discrete_margins_per_loop_s",
-        ours / len(loops),
-        "s/loop",
-        base / len(loops),
-        base / ours,
-        "GM, PM, DM (s, samples), every crossover to Nyquist, exact stability; baseline: "
-        "control.stability_margins on the same 4 discrete loops (gh-465, gh-523, MATLAB)",
-    )
+        return _per_loop(
+            "verify.discrete_margins_per_loop_s",
+            lambda: [discrete_margins(x) for x in loops],
+            theirs,
+            len(loops),
+            "GM, PM, DM (s, samples), every crossover to Nyquist, exact stability; baseline: "
+            "control.stability_margins on the same 4 discrete loops (gh-465, gh-523, MATLAB)",
+        )
 
 
 def _frd() -> Figure:
@@ -52,17 +59,11 @@ def _frd() -> Figure:
         mag, phase, w = system.frequency_response(omega)
         loops.append(MeasuredLoop(w, 20 * np.log10(mag), np.degrees(phase), 0.0))
         frds.append(control.frd(system, omega))
-    ours, base = paired_times_s(
+    return _per_loop(
+        "verify.frd_margins_per_loop_s",
         lambda: [frd_margins(x) for x in loops],
         lambda: [control.stability_margins(x) for x in frds],
-        repeat=3,
-    )
-    return Figure(
-        "verify.frd_margins_per_loop_s",
-        ours / len(loops),
-        "s/loop",
-        base / len(loops),
-        base / ours,
+        len(loops),
         "200 exact points, Bode interpolation, GM/PM/DM/Ms/Mt; baseline: "
         "control.stability_margins on FrequencyResponseData (spline)",
     )
@@ -79,17 +80,11 @@ def _ms_engine() -> Figure:
     params += [(rng.uniform(5, 30), rng.uniform(10, 60), rng.uniform(0.2, 2), rng.uniform(5, 80))]
     loops = [RationalLoop((k1 / z * k0 * a, k1 * k0 * a), (1.0, a, 0.0)) for k0, a, k1, z in params]
     systems = [control.tf(list(x.num), list(x.den)) for x in loops]
-    ours, base = paired_times_s(
+    return _per_loop(
+        "verify.sensitivity_peaks_per_loop_s",
         lambda: [sensitivity_peaks(x) for x in loops],
         lambda: [control.stability_margins(x) for x in systems],
-        repeat=3,
-    )
-    return Figure(
-        "verify.sensitivity_peaks_per_loop_s",
-        ours / len(loops),
-        "s/loop",
-        base / len(loops),
-        base / ours,
+        len(loops),
         "Ms, Mt and their frequencies (dense grid + Brent); baseline: "
         "control.stability_margins (its sm and ws), delay-free lab loops",
     )
