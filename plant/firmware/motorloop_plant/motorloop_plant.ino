@@ -267,6 +267,16 @@ static float read_tach() {
 #endif
 }
 
+/* After SET_GAINS or SET_PID_GAINS stored valid gains (ok) or refused them: which law the
+ * loop runs, and the ack. */
+static void gains_stored(const MlFrame *f, uint8_t ok, uint8_t is_pid) {
+  if (ok) {
+    run_pid = is_pid;
+    have_gains = 1;
+  }
+  send_ack(f->type, f->seq, ok ? ML_OK : ML_OUT_OF_RANGE);
+}
+
 static void handle(const MlFrame *f, uint32_t now_us) {
   const uint8_t *b = f->body;
   switch (f->type) {
@@ -309,15 +319,9 @@ static void handle(const MlFrame *f, uint32_t now_us) {
       MlPi g;
       g.kp = ml_get_f32(b); g.c0 = ml_get_f32(b + 4); g.c1 = ml_get_f32(b + 8);
       g.u_min = ml_get_f32(b + 12); g.u_max = ml_get_f32(b + 16); g.kb = ml_get_f32(b + 20);
-      if (!(g.u_min >= -limit_v && g.u_min < g.u_max && g.u_max <= limit_v &&
-            g.kb >= 0.0f && g.kb <= 1.0f && isfinite(g.kp) && isfinite(g.c0) && isfinite(g.c1))) {
-        send_ack(f->type, f->seq, ML_OUT_OF_RANGE);
-        return;
-      }
-      pi = g;
-      run_pid = 0;
-      have_gains = 1;
-      send_ack(f->type, f->seq, ML_OK);
+      uint8_t ok = ml_pi_valid(&g, limit_v);
+      if (ok) pi = g;
+      gains_stored(f, ok, 0);
       return;
     }
     case ML_SET_PID_GAINS: {
@@ -328,14 +332,9 @@ static void handle(const MlFrame *f, uint32_t now_us) {
       g.ad = ml_get_f32(b + 20); g.bd = ml_get_f32(b + 24);
       g.pi.u_min = ml_get_f32(b + 28); g.pi.u_max = ml_get_f32(b + 32);
       g.pi.kb = ml_get_f32(b + 36);
-      if (!ml_pid_valid(&g, limit_v)) {
-        send_ack(f->type, f->seq, ML_OUT_OF_RANGE);
-        return;
-      }
-      pid = g;
-      run_pid = 1;
-      have_gains = 1;
-      send_ack(f->type, f->seq, ML_OK);
+      uint8_t ok = ml_pid_valid(&g, limit_v);
+      if (ok) pid = g;
+      gains_stored(f, ok, 1);
       return;
     }
     case ML_LOOP_START:

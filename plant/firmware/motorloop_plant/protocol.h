@@ -236,16 +236,20 @@ static inline float ml_pid_update(MlPid *pid, float reference, float measurement
 /* Whether x is finite (not NaN, not inf), without math.h. */
 static inline uint8_t ml_finite(float x) { return x - x == 0.0f; }
 
-/* Whether PID gains are ones the device runs: finite, a stable filter (|ad| < 1), output
- * limits ordered within +/-limit, 0 <= kb <= 1 (a tracking time no shorter than the tick:
- * above 1 back-calculation rings, from 2 on it diverges; else SET_PID_GAINS is
+/* Whether PI gains are ones the device runs: finite, output limits ordered within +/-limit,
+ * 0 <= kb <= 1 (a tracking time no shorter than the tick: above 1 back-calculation rings,
+ * from 2 on it diverges; else SET_GAINS is OUT_OF_RANGE). */
+static inline uint8_t ml_pi_valid(const MlPi *pi, float limit) {
+  return ml_finite(pi->kp) && ml_finite(pi->c0) && ml_finite(pi->c1) && pi->u_min >= -limit &&
+         pi->u_min < pi->u_max && pi->u_max <= limit && pi->kb >= 0.0f && pi->kb <= 1.0f;
+}
+
+/* Whether PID gains are ones the device runs: its PI's (ml_pi_valid), the setpoint weights
+ * and the filter's input gain finite, and a stable filter, |ad| < 1 (else SET_PID_GAINS is
  * OUT_OF_RANGE). */
 static inline uint8_t ml_pid_valid(const MlPid *g, float limit) {
-  const MlPi *pi = &g->pi;
-  return ml_finite(pi->kp) && ml_finite(pi->c0) && ml_finite(pi->c1) && ml_finite(g->b) &&
-         ml_finite(g->c) && ml_finite(g->bd) && g->ad > -1.0f && g->ad < 1.0f &&
-         pi->u_min >= -limit && pi->u_min < pi->u_max && pi->u_max <= limit && pi->kb >= 0.0f &&
-         pi->kb <= 1.0f;
+  return ml_pi_valid(&g->pi, limit) && ml_finite(g->b) && ml_finite(g->c) &&
+         ml_finite(g->bd) && g->ad > -1.0f && g->ad < 1.0f;
 }
 
 /* The 8-bit PWM's duty within a voltage limit (motorloop.limits.quantise_voltage): the
