@@ -20,10 +20,8 @@ import dataclasses
 import math
 import os
 import select
-import sys
 import threading
 import time
-import tty
 from collections.abc import Callable
 from typing import Any
 
@@ -34,6 +32,7 @@ from motorloop.plant import protocol as p
 from motorloop.plant.avr_board import CPU_HZ, AvrBoard, Variant, build_firmware
 from motorloop.plant.dynamics import LAB_MOTOR_SIM, MotorSimulator
 from motorloop.plant.emulator import EmulatedPlant
+from motorloop.plant.ptyserver import PtyServer
 from motorloop.plant.scalar import ScalarMotor
 
 __all__ = [
@@ -165,7 +164,7 @@ class AvrRig:
         self.board.close()
 
 
-class AvrPtyServer:
+class AvrPtyServer(PtyServer):
     """Serve an :class:`AvrRig` on a pty, at most at ``speed`` times real time.
 
     ``speed=1`` is real time (slower if the machine cannot keep up); below 1 the
@@ -184,42 +183,13 @@ class AvrPtyServer:
         if not speed > 0:
             raise ParameterError(f"AvrPtyServer: speed={speed} must be > 0 (1 = real time)")
         self.rig, self.speed, self.lockstep = rig, speed, lockstep
+        super().__init__("motorloop-avr")
         self._host_waiting = threading.Event()
         self.lock = threading.Lock()
         self.stepped = threading.Condition(self.lock)
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
         os.set_blocking(self._master, False)
-        self.port = os.ttyname(self._slave)
         self.dropped_bytes = 0
         """Bytes the firmware sent while no host read the pty (a full pty buffer)."""
-        self.error: BaseException | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name="motorloop-avr", daemon=True)
-        self._switch: float | None = None
-
-    def start(self) -> AvrPtyServer:
-        """Start serving; return self.
-
-        As for :class:`~motorloop.plant.emulator.PtyEmulator`, the interpreter's switch
-        interval drops to 0.2 ms while it serves, so an in-process host and the
-        simulation hand the GIL over at once instead of every 5 ms.
-        """
-        self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch, 2e-4))
-        self._thread.start()
-        return self
-
-    def __enter__(self) -> AvrPtyServer:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-    @property
-    def alive(self) -> bool:
-        """Whether the serving thread runs."""
-        return self._thread.is_alive()
 
     def host_waits(self) -> None:
         """Let a lockstep board run: its host waits for what it sends next."""
@@ -298,9 +268,7 @@ class AvrPtyServer:
             self._thread.join(timeout=5.0)
         self.unplug()
         self.rig.close()
-        if self._switch is not None:
-            sys.setswitchinterval(self._switch)
-            self._switch = None
+        self._restore_switch_interval()
 
 
 class AvrPlant(EmulatedPlant):

@@ -1,6 +1,6 @@
 """A device emulator on a pseudo-terminal: the firmware's protocol, watchdog and timing.
 
-:class:`PtyEmulator` opens a pty pair (``os.openpty``), puts the slave in raw mode and
+:class:`PtyEmulator` opens a pty pair (:class:`~motorloop.plant.ptyserver.PtyServer`) and
 runs a :class:`~motorloop.plant.device.DeviceCore` in a thread on the master side, in
 real time: the 1 kHz ticks follow the wall clock, so any serial client (pyserial,
 ``screen``, the ``serial://`` adapter) sees what a board would send.
@@ -11,20 +11,19 @@ from __future__ import annotations
 
 import os
 import select
-import sys
 import threading
 import time
-import tty
 from collections.abc import Callable
 from typing import Any
 
 from motorloop.plant.device import DeviceCore
+from motorloop.plant.ptyserver import PtyServer
 from motorloop.plant.serial_link import SerialPlant
 
 __all__ = ["PtyEmulator", "EmulatedPlant", "open_emulated_plant"]
 
 
-class PtyEmulator:
+class PtyEmulator(PtyServer):
     """Serve a :class:`DeviceCore` on a pty until :meth:`stop` (or :meth:`kill`).
 
     Examples
@@ -37,36 +36,10 @@ class PtyEmulator:
     def __init__(
         self, core: DeviceCore | None = None, *, clock: Callable[[], float] = time.monotonic
     ) -> None:
+        super().__init__("motorloop-emulator")
         self.core = core if core is not None else DeviceCore()
         self.clock = clock
         self.lock = threading.Lock()
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name="motorloop-emulator", daemon=True)
-        self.alive = False
-        self.error: BaseException | None = None
-        self._switch: float | None = None
-
-    def start(self) -> PtyEmulator:
-        """Start serving; return self.
-
-        In-process, the emulator thread and the host share the GIL; the interpreter's
-        switch interval (5 ms by default) is lowered to 0.2 ms while it runs, else a
-        host waiting for a reply can wait a whole interval for the lock.
-        """
-        self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch, 2e-4))
-        self.alive = True
-        self._thread.start()
-        return self
-
-    def __enter__(self) -> PtyEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     def _serve(self) -> None:
         tick_s = self.core.tick_us * 1e-6
@@ -85,8 +58,6 @@ class PtyEmulator:
         except OSError as err:  # the pty was closed under us (kill)
             if not self._stop.is_set():
                 self.error = err
-        finally:
-            self.alive = False
 
     def inject(self, action: Callable[[DeviceCore], Any]) -> None:
         """Run ``action(core)`` under the lock (fault injection from another thread)."""
@@ -103,9 +74,7 @@ class PtyEmulator:
                 pass
         self._master = self._slave = -1
         self._thread.join(timeout=1.0)
-        if self._switch is not None:
-            sys.setswitchinterval(self._switch)
-            self._switch = None
+        self._restore_switch_interval()
 
     def stop(self) -> None:
         """Stop serving and close the pty (idempotent)."""
