@@ -15,11 +15,12 @@ for a ``.toml`` name). Nothing heavy is imported until a subcommand runs.
 from __future__ import annotations
 
 import argparse
+from argparse import ArgumentParser, Namespace
 from typing import Any
 
 from motorloop.cli import OneLineParser, common_options, emit
 from motorloop.errors import EXIT_BAD_INPUT, EXIT_OK
-from motorloop.flags import deprecated_alias, warn_deprecated
+from motorloop.flags import OptionAction, deprecated_alias, warn_deprecated
 from motorloop.validate import Bound
 
 #: The range of --amplitude (a step height or sine amplitude, V; 0 identifies nothing).
@@ -72,17 +73,11 @@ def _channels(p: argparse.ArgumentParser) -> None:
     deprecated_alias(p, "--out", "--output", dest="output")
 
 
-class _OutputOrOldColumn(argparse.Action):
+class _OutputOrOldColumn(OptionAction):
     """``-o/--output FILE``; ``--output COL`` (no .json/.toml) is the old speed column."""
 
-    def __call__(
-        self,
-        parser: argparse.ArgumentParser,
-        namespace: argparse.Namespace,
-        values: Any,
-        option_string: str | None = None,
-    ) -> None:
-        if option_string == "--output" and not str(values).lower().endswith((".json", ".toml")):
+    def take(self, parser: ArgumentParser, namespace: Namespace, values: Any, option: str) -> None:
+        if option == "--output" and not str(values).lower().endswith((".json", ".toml")):
             warn_deprecated("--output COL (the speed column)", "--speed COL")
             namespace.speed = values
         else:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from argparse import ArgumentParser, Namespace
 from collections.abc import Callable, Iterable, Sequence
 from enum import Enum
 from typing import Any
@@ -31,6 +32,7 @@ __all__ = [
     "discretisation_choice",
     "deprecated_alias",
     "warn_deprecated",
+    "OptionAction",
     "refuse_without",
     "SPELLINGS",
     "DEPRECATED",
@@ -233,12 +235,8 @@ def _shown(value: Any) -> str:
     return "" if value is True else str(value)
 
 
-class _Spelled(argparse.Action):
-    """Mixin of the current spelling's action: record its value (see ``_note_spelling``).
-
-    A command's own action class may store elsewhere (``identify --output COL`` is the
-    old speed column): its value is recorded only when it replaced the one in ``dest``.
-    """
+class OptionAction(argparse.Action):
+    """An argparse action told the spelling it was given as: a subclass writes :meth:`take`."""
 
     def __call__(
         self,
@@ -247,11 +245,31 @@ class _Spelled(argparse.Action):
         values: Any,
         option_string: str | None = None,
     ) -> None:
+        """Call :meth:`take` with the spelling used."""
+        self.take(parser, namespace, values, option_string or self.option_strings[0])
+
+    def take(self, parser: ArgumentParser, namespace: Namespace, values: Any, option: str) -> None:
+        """Act on ``values`` given as ``option`` (the spelling used, or the first).
+
+        By default: what the next action class in the MRO does (an argparse action this
+        is mixed into ahead of, as :func:`_track_spellings` does).
+        """
+        super().__call__(parser, namespace, values, option)
+
+
+class _Spelled(OptionAction):
+    """Mixin of the current spelling's action: record its value (see ``_note_spelling``).
+
+    A command's own action class may store elsewhere (``identify --output COL`` is the
+    old speed column): its value is recorded only when it replaced the one in ``dest``.
+    """
+
+    def take(self, parser: ArgumentParser, namespace: Namespace, values: Any, option: str) -> None:
         before = getattr(namespace, self.dest, None)
-        super().__call__(parser, namespace, values, option_string)
-        own = type(self).__mro__[2].__module__ == "argparse"
+        super().take(parser, namespace, values, option)
+        own = type(self).__bases__[1].__module__ == "argparse"
         if own or getattr(namespace, self.dest, None) is not before:
-            _note_spelling(parser, namespace, self.dest, option_string or self.option_strings[0])
+            _note_spelling(parser, namespace, self.dest, option)
 
 
 def _track_spellings(parser: Any, new: str) -> None:
@@ -262,21 +280,14 @@ def _track_spellings(parser: Any, new: str) -> None:
     action.__class__ = type(f"Spelled{type(action).__name__}", (_Spelled, type(action)), {})
 
 
-class _Deprecated(argparse.Action):
+class _Deprecated(OptionAction):
     """Store the value (or True) and print one deprecation line."""
 
     def __init__(self, option_strings: Sequence[str], dest: str, new: str, **kwargs: Any):
         super().__init__(option_strings, dest, **kwargs)
         self.new = new
 
-    def __call__(
-        self,
-        parser: argparse.ArgumentParser,
-        namespace: argparse.Namespace,
-        values: Any,
-        option_string: str | None = None,
-    ) -> None:
-        option = option_string or self.option_strings[0]
+    def take(self, parser: ArgumentParser, namespace: Namespace, values: Any, option: str) -> None:
         setattr(namespace, self.dest, True if self.nargs == 0 else values)
         _note_spelling(parser, namespace, self.dest, option)
         if getattr(parser, "defers_deprecations", False):
