@@ -48,6 +48,7 @@ def catalog() -> tuple[CatalogEntry, ...]:
     loop = derive_loop()
     den = sp.Poly(sp.denom(motor.full_tf), sy.s).all_coeffs()
     plant_mag = loop.plant_tf.subs(sp.Symbol("s"), sp.I * sy.w)
+    pi, loop_w = ("k0", "a", "k1", "z"), ("k0", "a", "k1", "z", "w")
     entries = [
         ("motor_k0", motor.k0, _MOTOR_ARGS, "Static gain k0 in (rad/s)/V (question 2.1)."),
         ("motor_a", motor.a, _MOTOR_ARGS, "First-order pole a in rad/s (question 2.1)."),
@@ -55,60 +56,27 @@ def catalog() -> tuple[CatalogEntry, ...]:
         ("motor_full_den2", den[0], _MOTOR_ARGS, "Full-model s^2 coefficient."),
         ("motor_full_den1", den[1], _MOTOR_ARGS, "Full-model s^1 coefficient."),
         ("motor_full_den0", den[2], _MOTOR_ARGS, "Full-model s^0 coefficient."),
-        (
-            "step_response",
-            derive_response().step_response,
-            ("k0", "a", "t"),
-            "Unit-step response of G in rad/s (question 3.1).",
-        ),
+        ("step_response", derive_response().step_response, ("k0", "a", "t"),
+         "Unit-step response of G in rad/s (question 3.1)."),
         ("plant_magnitude", sp.Abs(plant_mag).simplify(), ("k0", "a", "w"), "|G(jw)|."),
-        ("loop_magnitude", loop.magnitude, ("k0", "a", "k1", "z", "w"), "|L(jw)|."),
-        (
-            "loop_phase",
-            loop.phase,
-            ("k0", "a", "k1", "z", "w", "tau"),
-            "arg L(jw) in rad, unwrapped, with dead time tau.",
-        ),
-        (
-            "loop_phase_slope",
-            sp.diff(loop.phase, sy.w),
-            ("k0", "a", "k1", "z", "w", "tau"),
-            "d arg L / dw in s, for Newton on the phase crossover.",
-        ),
-        (
-            "loop_crossover",
-            loop.crossover_numeric,
-            ("k0", "a", "k1", "z"),
-            "The unique gain crossover in rad/s.",
-        ),
-        (
-            "loop_phase_margin",
-            loop.phase_margin_numeric,
-            ("k0", "a", "k1", "z", "tau"),
-            "Phase margin in rad at the crossover, with dead time tau.",
-        ),
-        (
-            "loop_hf_gain_db",
-            loop.hf_gain_db,
-            ("k0", "a", "k1", "z", "hf_factor"),
-            "20 log10 |L(j hf_factor a)| in dB (requisite iv).",
-        ),
-        (
-            "loop_delay_margin",
-            loop.delay_margin_numeric,
-            ("k0", "a", "k1", "z", "tau"),
-            "Extra delay in s that the loop tolerates (question 4.3).",
-        ),
-        (
-            "motor_full_step_response",
-            motor.full_step_response,
-            ("k0", "p1", "p2", "t"),
-            "Full-model unit-step response in rad/s from its distinct poles p1, p2 (complex "
-            "allowed with NumPy).",
-        ),
+        ("loop_magnitude", loop.magnitude, loop_w, "|L(jw)|."),
+        ("loop_phase", loop.phase, (*loop_w, "tau"),
+         "arg L(jw) in rad, unwrapped, with dead time tau."),
+        ("loop_phase_slope", sp.diff(loop.phase, sy.w), (*loop_w, "tau"),
+         "d arg L / dw in s, for Newton on the phase crossover."),
+        ("loop_crossover", loop.crossover_numeric, pi, "The unique gain crossover in rad/s."),
+        ("loop_phase_margin", loop.phase_margin_numeric, (*pi, "tau"),
+         "Phase margin in rad at the crossover, with dead time tau."),
+        ("loop_hf_gain_db", loop.hf_gain_db, (*pi, "hf_factor"),
+         "20 log10 |L(j hf_factor a)| in dB (requisite iv)."),
+        ("loop_delay_margin", loop.delay_margin_numeric, (*pi, "tau"),
+         "Extra delay in s that the loop tolerates (question 4.3)."),
+        ("motor_full_step_response", motor.full_step_response, ("k0", "p1", "p2", "t"),
+         "Full-model unit-step response in rad/s from its distinct poles p1, p2 (complex "
+         "allowed with NumPy)."),
         *_optimum_rows(),
         *_closed_form_rows(),
-    ]
+    ]  # fmt: skip
     return tuple(CatalogEntry(name, expr, args, doc) for name, expr, args, doc in entries)
 
 

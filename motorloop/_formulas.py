@@ -4,7 +4,7 @@ Do not edit: run `make generate`. Each function takes the math namespace `m`
 (bridge.numpy_namespace() or bridge.casadi_namespace())."""
 
 # fmt: off
-SOURCE_HASH = "35ce407eb938da1ef4ea3dfb653e15bab6b73c043d474d354e1703efeb83ccf9"
+SOURCE_HASH = "8f7216d3e8e4fbfc73978992fbe42e0619953b1a9109609176336060b324ae1e"
 
 
 def motor_k0(R, L, Ke, Kn, J, b, *, m):
