@@ -130,14 +130,32 @@ def render_module(entries: Iterable[CatalogEntry], digest: str) -> str:
         f'SOURCE_HASH = "{digest}"',
         "",
     ]
+    listed = list(entries)
+    homes = {entry.name: entry for entry in listed}
     names = []
-    for entry in entries:
+    for entry in listed:
+        given = [
+            (symbol, _given_call(entry, homes.get(source), source))
+            for symbol, (_, source) in zip(entry.given_symbols, entry.given, strict=True)
+        ]
         parts.append(
-            _render_function(entry.name, entry.expr, entry.arg_symbols, entry.doc, entry.args)
+            _render_function(
+                entry.name, entry.expr, entry.arg_symbols, entry.doc, entry.args, given
+            )
         )
         names.append(entry.name)
     parts.append(f"__all__ = {sorted(names)!r}")
     return "\n".join(parts) + "\n"
+
+
+def _given_call(entry: CatalogEntry, source: CatalogEntry | None, name: str) -> str:
+    """Return the call that computes one of ``entry``'s given symbols: ``source(args, m=m)``."""
+    if source is None or not set(source.args) <= set(entry.args):
+        raise DerivationError(
+            f"expression {entry.name!r} takes a symbol from {name!r}, which is not in the "
+            f"catalog or needs arguments outside ({', '.join(entry.args)})"
+        )
+    return f"{source.name}({', '.join(source.args)}, m=m)"
 
 
 def _render_function(
@@ -146,12 +164,22 @@ def _render_function(
     args: Sequence[sp.Symbol],
     doc: str,
     params: Sequence[str] | None = None,
+    given: Sequence[tuple[sp.Symbol, str]] = (),
 ) -> str:
-    check_free_symbols(expr, args, name)
+    """Print one function; each ``given`` symbol is first assigned by its call text."""
+    bound = [symbol for symbol, _ in given]
+    check_free_symbols(expr, [*args, *bound], name)
     printer = _namespace_printer()
     params = list(params or (f"_x{i}" for i in range(len(args))))
-    renamed = expr.subs(dict(zip(args, _placeholders(params), strict=True)))
+    local = [str(symbol) for symbol in bound]
+    if set(local) & set(params):
+        raise DerivationError(f"expression {name!r}: a given symbol is named as an argument")
+    placeholders = _placeholders([*params, *local])
+    renamed = expr.subs(dict(zip([*args, *bound], placeholders, strict=True)))
     lines = [f"\ndef {name}({', '.join(params)}, *, m):", f'    """{doc or name}"""']
+    lines += [
+        f"    {local_name} = {call}" for local_name, (_, call) in zip(local, given, strict=True)
+    ]
     shared, (reduced,) = _common_subexpressions(renamed)
     lines += [f"    {sym} = {printer.doprint(sub)}" for sym, sub in shared]
     lines.append(f"    return {printer.doprint(reduced)}")

@@ -27,19 +27,37 @@ _SYMBOLS.update(_OPTIMUM_SYMBOLS)
 _SYMBOLS.update(_CLOSED_SYMBOLS)
 
 
+#: Entries whose expression holds a symbol that another entry computes: the margins are
+#: the phase at the gain crossover, so their functions call ``loop_crossover`` first.
+_GIVEN = {
+    "loop_phase_margin": (("w", "loop_crossover"),),
+    "loop_delay_margin": (("w", "loop_crossover"),),
+}
+
+
 @dataclass(frozen=True, slots=True)
 class CatalogEntry:
-    """One compiled expression: its name, its SymPy form and its ordered arguments."""
+    """One compiled expression: its name, its SymPy form and its ordered arguments.
+
+    ``given`` pairs a symbol of ``expr`` that is not an argument with the entry that
+    computes it (on that entry's arguments, which must be among these).
+    """
 
     name: str
     expr: sp.Expr
     args: tuple[str, ...]
     doc: str
+    given: tuple[tuple[str, str], ...] = ()
 
     @property
     def arg_symbols(self) -> tuple[sp.Symbol, ...]:
         """The SymPy symbols for :attr:`args`, in order."""
         return tuple(_SYMBOLS[name] for name in self.args)
+
+    @property
+    def given_symbols(self) -> tuple[sp.Symbol, ...]:
+        """The SymPy symbols of :attr:`given`, in order."""
+        return tuple(_SYMBOLS[name] for name, _ in self.given)
 
 
 def catalog() -> tuple[CatalogEntry, ...]:
@@ -49,6 +67,8 @@ def catalog() -> tuple[CatalogEntry, ...]:
     den = sp.Poly(sp.denom(motor.full_tf), sy.s).all_coeffs()
     plant_mag = loop.plant_tf.subs(sp.Symbol("s"), sp.I * sy.w)
     pi, loop_w = ("k0", "a", "k1", "z"), ("k0", "a", "k1", "z", "w")
+    # The phase margin at the crossover w (loop_crossover, see _GIVEN): pi + arg L(jw).
+    margin = sp.pi + loop.phase
     entries = [
         ("motor_k0", motor.k0, _MOTOR_ARGS, "Static gain k0 in (rad/s)/V (question 2.1)."),
         ("motor_a", motor.a, _MOTOR_ARGS, "First-order pole a in rad/s (question 2.1)."),
@@ -65,11 +85,11 @@ def catalog() -> tuple[CatalogEntry, ...]:
         ("loop_phase_slope", sp.diff(loop.phase, sy.w), (*loop_w, "tau"),
          "d arg L / dw in s, for Newton on the phase crossover."),
         ("loop_crossover", loop.crossover_numeric, pi, "The unique gain crossover in rad/s."),
-        ("loop_phase_margin", loop.phase_margin_numeric, (*pi, "tau"),
+        ("loop_phase_margin", margin, (*pi, "tau"),
          "Phase margin in rad at the crossover, with dead time tau."),
         ("loop_hf_gain_db", loop.hf_gain_db, (*pi, "hf_factor"),
          "20 log10 |L(j hf_factor a)| in dB (requisite iv)."),
-        ("loop_delay_margin", loop.delay_margin_numeric, (*pi, "tau"),
+        ("loop_delay_margin", margin / sy.w, (*pi, "tau"),
          "Extra delay in s that the loop tolerates (question 4.3)."),
         ("motor_full_step_response", motor.full_step_response, ("k0", "p1", "p2", "t"),
          "Full-model unit-step response in rad/s from its distinct poles p1, p2 (complex "
@@ -77,7 +97,10 @@ def catalog() -> tuple[CatalogEntry, ...]:
         *_optimum_rows(),
         *_closed_form_rows(),
     ]  # fmt: skip
-    return tuple(CatalogEntry(name, expr, args, doc) for name, expr, args, doc in entries)
+    return tuple(
+        CatalogEntry(name, expr, args, doc, _GIVEN.get(name, ()))
+        for name, expr, args, doc in entries
+    )
 
 
 def _optimum_rows() -> list[tuple[str, sp.Expr, tuple[str, ...], str]]:

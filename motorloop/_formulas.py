@@ -4,7 +4,7 @@ Do not edit: run `make generate`. Each function takes the math namespace `m`
 (bridge.numpy_namespace() or bridge.casadi_namespace())."""
 
 # fmt: off
-SOURCE_HASH = "8f7216d3e8e4fbfc73978992fbe42e0619953b1a9109609176336060b324ae1e"
+SOURCE_HASH = "e0171e71f726d217963f5c5e1d08df0c313709a8399d9936bb32da6caf63daed"
 
 
 def motor_k0(R, L, Ke, Kn, J, b, *, m):
@@ -78,17 +78,8 @@ def loop_crossover(k0, a, k1, z, *, m):
 
 def loop_phase_margin(k0, a, k1, z, tau, *, m):
     """Phase margin in rad at the crossover, with dead time tau."""
-    _c0 = m.fabs(a)
-    _c1 = a**2
-    _c2 = z**2
-    _c3 = k0**2*k1**2
-    _c4 = -_c2 + _c3
-    _c5 = m.fabs(_c4)
-    _c6 = 4*_c3*z**4
-    _c7 = _c0*m.sqrt(_c1*_c4**2 + _c6) + _c1*_c5
-    _c8 = (1/2)*m.sqrt(2)*_c0*m.sqrt(_c6 + _c7*(_c4 + _c5))/m.sqrt(_c7)
-    _c9 = _c8/z
-    return -_c9*tau + m.atan(_c8/_c2) - m.atan(_c9/a) + (1/2)*m.pi
+    omega = loop_crossover(k0, a, k1, z, m=m)
+    return -omega*tau - m.atan(omega/a) + m.atan(omega/z) + (1/2)*m.pi
 
 
 def loop_hf_gain_db(k0, a, k1, z, hf_factor, *, m):
@@ -99,20 +90,8 @@ def loop_hf_gain_db(k0, a, k1, z, hf_factor, *, m):
 
 def loop_delay_margin(k0, a, k1, z, tau, *, m):
     """Extra delay in s that the loop tolerates (question 4.3)."""
-    _c0 = m.sqrt(2)
-    _c1 = m.fabs(a)
-    _c2 = a**2
-    _c3 = z**2
-    _c4 = k0**2*k1**2
-    _c5 = -_c3 + _c4
-    _c6 = m.fabs(_c5)
-    _c7 = 4*_c4*z**4
-    _c8 = _c1*m.sqrt(_c2*_c5**2 + _c7) + _c2*_c6
-    _c9 = m.sqrt(_c8)
-    _c10 = m.sqrt(_c7 + _c8*(_c5 + _c6))
-    _c11 = (1/2)*_c0*_c1*_c10/_c9
-    _c12 = _c11/z
-    return -_c0*_c9*z*(_c12*tau - m.atan(_c11/_c3) + m.atan(_c12/a) - 1/2*m.pi)/(_c1*_c10)
+    omega = loop_crossover(k0, a, k1, z, m=m)
+    return -(omega*tau + m.atan(omega/a) - m.atan(omega/z) - 1/2*m.pi)/omega
 
 
 def motor_full_step_response(k0, p1, p2, t, *, m):

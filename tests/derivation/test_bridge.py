@@ -77,3 +77,26 @@ def test_crossover_keeps_its_digits_when_z_dwarfs_the_gain():
     assert_allclose(
         compiled.loop_magnitude(1e-4, 6.0, 1e-4, 1.0, wc, m=compiled.NUMPY), 1.0, rtol=1e-12
     )
+
+
+def test_a_given_symbol_is_computed_by_its_entry_first():
+    # The margins are the phase at the crossover: their functions call loop_crossover.
+    from motorloop.derivation.catalog import CatalogEntry
+
+    crossover = CatalogEntry("wc_of", sy.k0 * sy.k1, ("k0", "k1"), "")
+    margin = CatalogEntry("pm_of", sy.w + sy.tau, ("k0", "k1", "tau"), "", (("w", "wc_of"),))
+    namespace: dict = {}
+    exec(bridge.render_module([crossover, margin], "0"), namespace)
+    assert namespace["pm_of"](2.0, 3.0, 0.5, m=compiled.NUMPY) == 6.5
+
+
+def test_a_given_symbol_from_no_entry_is_refused_with_its_name():
+    from motorloop.derivation.catalog import CatalogEntry
+
+    margin = CatalogEntry("pm_of", sy.w + sy.tau, ("tau",), "", (("w", "missing"),))
+    with pytest.raises(DerivationError, match="'pm_of' takes a symbol from 'missing'"):
+        bridge.render_module([margin], "0")
+    crossover = CatalogEntry("wc_of", sy.k0 * sy.k1, ("k0", "k1"), "")
+    short = CatalogEntry("pm_of", sy.w + sy.tau, ("k0", "tau"), "", (("w", "wc_of"),))
+    with pytest.raises(DerivationError, match="arguments outside"):
+        bridge.render_module([crossover, short], "0")
