@@ -3,18 +3,30 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from _harness import Figure, paired_times_s
 
 
 def _per_loop(
-    name: str, ours: Callable[[], object], theirs: Callable[[], object], loops: int, note: str
+    ours: Callable[[Any], object],
+    loops: Sequence[Any],
+    theirs: Callable[[Any], object],
+    systems: Sequence[Any],
+    note: str,
 ) -> Figure:
-    """Time ``ours`` and the baseline ``theirs`` side by side, each over ``loops`` loops: s/loop."""
-    ours_s, base_s = paired_times_s(ours, theirs, repeat=3)
-    return Figure(name, ours_s / loops, "s/loop", base_s / loops, base_s / ours_s, note)
+    """Time ``ours`` on ``loops`` against ``theirs`` on the same loops as ``systems``.
+
+    The figure is s/loop, named after the engine timed (``verify.<engine>_per_loop_s``).
+    """
+    ours_s, base_s = paired_times_s(
+        lambda: [ours(x) for x in loops], lambda: [theirs(x) for x in systems], repeat=3
+    )
+    n = len(loops)
+    name = f"verify.{getattr(ours, '__name__', 'engine')}_per_loop_s"
+    return Figure(name, ours_s / n, "s/loop", base_s / n, base_s / ours_s, note)
 
 
 def _discrete() -> Figure:
@@ -31,19 +43,11 @@ def _discrete() -> Figure:
             control.tf([0.04798, 0.0464], [1, -1.81, 0.9048], 0.1),
         ]
         loops = [DiscreteLoop.from_control(s) for s in systems]
-
-        def theirs() -> None:
-            for s in systems:
-                control.stability_margins(s)
-
-        return _per_loop(
-            "verify.discrete_margins_per_loop_s",
-            lambda: [discrete_margins(x) for x in loops],
-            theirs,
-            len(loops),
+        note = (
             "GM, PM, DM (s, samples), every crossover to Nyquist, exact stability; baseline: "
-            "control.stability_margins on the same 4 discrete loops (gh-465, gh-523, MATLAB)",
+            "control.stability_margins on the same 4 discrete loops (gh-465, gh-523, MATLAB)"
         )
+        return _per_loop(discrete_margins, loops, control.stability_margins, systems, note)
 
 
 def _frd() -> Figure:
@@ -59,14 +63,11 @@ def _frd() -> Figure:
         mag, phase, w = system.frequency_response(omega)
         loops.append(MeasuredLoop(w, 20 * np.log10(mag), np.degrees(phase), 0.0))
         frds.append(control.frd(system, omega))
-    return _per_loop(
-        "verify.frd_margins_per_loop_s",
-        lambda: [frd_margins(x) for x in loops],
-        lambda: [control.stability_margins(x) for x in frds],
-        len(loops),
+    note = (
         "200 exact points, Bode interpolation, GM/PM/DM/Ms/Mt; baseline: "
-        "control.stability_margins on FrequencyResponseData (spline)",
+        "control.stability_margins on FrequencyResponseData (spline)"
     )
+    return _per_loop(frd_margins, loops, control.stability_margins, frds, note)
 
 
 def _ms_engine() -> Figure:
@@ -80,14 +81,11 @@ def _ms_engine() -> Figure:
     params += [(rng.uniform(5, 30), rng.uniform(10, 60), rng.uniform(0.2, 2), rng.uniform(5, 80))]
     loops = [RationalLoop((k1 / z * k0 * a, k1 * k0 * a), (1.0, a, 0.0)) for k0, a, k1, z in params]
     systems = [control.tf(list(x.num), list(x.den)) for x in loops]
-    return _per_loop(
-        "verify.sensitivity_peaks_per_loop_s",
-        lambda: [sensitivity_peaks(x) for x in loops],
-        lambda: [control.stability_margins(x) for x in systems],
-        len(loops),
+    note = (
         "Ms, Mt and their frequencies (dense grid + Brent); baseline: "
-        "control.stability_margins (its sm and ws), delay-free lab loops",
+        "control.stability_margins (its sm and ws), delay-free lab loops"
     )
+    return _per_loop(sensitivity_peaks, loops, control.stability_margins, systems, note)
 
 
 def run() -> list[Figure]:
