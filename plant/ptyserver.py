@@ -11,6 +11,7 @@ import os
 import sys
 import threading
 import tty
+from abc import ABC, abstractmethod
 from typing import Self
 
 __all__ = ["PtyServer"]
@@ -19,7 +20,7 @@ __all__ = ["PtyServer"]
 SWITCH_INTERVAL_S = 2e-4
 
 
-class PtyServer:
+class PtyServer(ABC):
     """A raw pty pair and the thread that serves its master side (start, stop, ``with``)."""
 
     def __init__(self, thread_name: str) -> None:
@@ -33,12 +34,13 @@ class PtyServer:
         self._thread = threading.Thread(target=self._serve, name=thread_name, daemon=True)
         self._switch: float | None = None
 
+    @abstractmethod
     def _serve(self) -> None:
-        raise NotImplementedError
+        """Serve the master side until :meth:`stop` (the thread's body)."""
 
+    @abstractmethod
     def stop(self) -> None:
         """Stop serving and close the pty (idempotent)."""
-        raise NotImplementedError
 
     @property
     def alive(self) -> bool:
