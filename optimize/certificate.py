@@ -18,12 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motorloop.optimize.closed_form_one import ACTIVE_TOL, KKT_TOL, constraints, kkt_one
 from motorloop.optimize.encode import LOG_BOUND
 
 __all__ = ["ClosedFormArrays", "certify", "certify_one", "gm_holds"]
 
-_ACTIVE = 1e-9
-_KKT_TOL = 1e-6
 #: How far (dB) below the GM spec the grid's best point may be and still be worth polishing.
 _GM_SCREEN_DB = 1.0
 
@@ -44,76 +43,20 @@ class ClosedFormArrays:
     """(4, n) KKT multipliers of the specs (0 where not binding)."""
 
 
-def _constraints(log_kappa, log_zeta, q, m=np):  # noqa: ANN001, ANN202
-    """(pm, hf, delay, z_min) constraint values g >= 0 (complex-step safe).
-
-    ``m`` is NumPy for arrays or :mod:`cmath` for one complex design.
-    """
-    kappa2, zeta = m.exp(2 * log_kappa), m.exp(log_zeta)
-    zeta2 = zeta * zeta
-    b = kappa2 - zeta2
-    x = m.sqrt((b + m.sqrt(b * b + 4 * kappa2 * zeta2 * zeta2)) / (2 * zeta2))
-    phase = m.pi / 2 + _atan(m, x / zeta) - _atan(m, x)
-    h2 = q["h"] ** 2
-    hf2 = kappa2 * (h2 + zeta2) / (zeta2 * h2 * (h2 + 1))
-    return [
-        phase - x * q["t_pm"] - q["phi"],
-        m.log(q["eps"]) - 0.5 * m.log(hf2),
-        phase - x * q["t_stab"],
-        log_zeta - m.log(q["zeta_min"]),
-    ]
-
-
-def _atan(m, v):  # noqa: ANN001, ANN202
-    return m.arctan(v) if m is np else m.atan(v)
+def _constraints(log_kappa, log_zeta, q):  # noqa: ANN001, ANN202
+    """(pm, hf, delay, z_min) constraint values g >= 0 of arrays (complex-step safe)."""
+    return constraints(log_kappa, log_zeta, q, np)
 
 
 def certify_one(log_kappa: float, log_zeta: float, x: float, q, one: dict, *, margins: bool = True):  # noqa: ANN001, ANN201, E501
-    """:func:`_certify` of one design, its KKT system in Python (complex-step with cmath)."""
-    import cmath
-
-    try:
-        g = [c.real for c in _constraints(complex(log_kappa), complex(log_zeta), one, cmath)]
-        step = 1e-30
-        grad = [
-            [
-                c.imag / step
-                for c in _constraints(log_kappa + 1j * dk, log_zeta + 1j * dz, one, cmath)
-            ]
-            for dk, dz in ((step, 0.0), (0.0, step))
-        ]
-    except (ValueError, ZeroDivisionError, OverflowError):
-        return certify(
-            np.array([math.nan]), np.array([math.nan]), np.array([x]), q, np.zeros(1, bool)
-        )
-    scale = [max(1.0, abs(v)) for v in g]
-    active = [abs(v) <= _ACTIVE * s for v, s in zip(g, scale, strict=True)]
-    # KKT for max log kappa: (1, 0) = sum mu_i v_i, v_i = -grad g_i, over one or two active.
-    on = [i for i in range(4) if active[i]]
-    mu = [0.0] * 4
-    kkt = False
-    if len(on) == 1:
-        va = (-grad[0][on[0]], -grad[1][on[0]])
-        norm = va[0] ** 2 + va[1] ** 2
-        if norm > 0:
-            mu[on[0]] = va[0] / norm
-            miss = max(abs(1.0 - mu[on[0]] * va[0]), abs(mu[on[0]] * va[1]))
-            kkt = miss <= _KKT_TOL and mu[on[0]] >= -_KKT_TOL
-    elif len(on) == 2:
-        (i, k) = on
-        va, vb = (-grad[0][i], -grad[1][i]), (-grad[0][k], -grad[1][k])
-        det = va[0] * vb[1] - va[1] * vb[0]
-        if det != 0 and math.isfinite(det):
-            mu[i], mu[k] = vb[1] / det, -va[1] / det
-            kkt = mu[i] >= -_KKT_TOL and mu[k] >= -_KKT_TOL
-    feasible = all(v >= -1e-10 * s for v, s in zip(g, scale, strict=True))
-    bounded = abs(log_kappa) < LOG_BOUND - 1e-6 and abs(log_zeta) < LOG_BOUND - 1e-6
-    ok = np.array([kkt and feasible and bounded and math.isfinite(x)])
+    """:func:`certify` of one design, its KKT system in Python (:func:`kkt_one`)."""
+    certified, active, mu = kkt_one(log_kappa, log_zeta, one)
+    ok = np.array([certified and math.isfinite(x)])
     lk, lz = np.array([log_kappa]), np.array([log_zeta])
     if margins:
         ok &= _margins_meet(lk, lz, q, ok)
-    spec_active = np.array([[active[0]], [active[1]], [active[2]], [False]])
-    spec_mu = np.array([[mu[0]], [mu[1]], [mu[2]], [0.0]]) * spec_active
+    spec_active = np.array(active)[:, None]
+    spec_mu = np.array(mu)[:, None]
     nan = np.where(ok, 0.0, np.nan)
     return ClosedFormArrays(lk + nan, lz + nan, ok, spec_active, spec_mu)
 
@@ -138,7 +81,7 @@ def certify(log_kappa, log_zeta, x, q, inside, *, margins: bool = True) -> Close
             grads.append(np.array([np.imag(s) / step for s in shifted]))
     grad = np.stack(grads, axis=-1)  # (4 constraints, n, 2)
     scale = np.maximum(1.0, np.abs(g))
-    active = np.abs(g) <= _ACTIVE * scale
+    active = np.abs(g) <= ACTIVE_TOL * scale
     mu, kkt = _kkt(active, -grad)
     feasible = np.all(g >= -1e-10 * scale, axis=0)
     bounded = (np.abs(log_kappa) < LOG_BOUND - 1e-6) & (np.abs(log_zeta) < LOG_BOUND - 1e-6)
@@ -191,8 +134,8 @@ def _kkt(active: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     second = np.where(count == 2, mu_b, 0.0)
     mu[order[0], rows] = first
     mu[order[1], rows] = np.where(count == 2, second, mu[order[1], rows])
-    ok = np.where(count == 1, miss_one <= _KKT_TOL, (count == 2) & np.isfinite(det) & (det != 0))
-    ok &= (first >= -_KKT_TOL) & (second >= -_KKT_TOL) & np.isfinite(first) & np.isfinite(second)
+    ok = np.where(count == 1, miss_one <= KKT_TOL, (count == 2) & np.isfinite(det) & (det != 0))
+    ok &= (first >= -KKT_TOL) & (second >= -KKT_TOL) & np.isfinite(first) & np.isfinite(second)
     return mu, ok
 
 

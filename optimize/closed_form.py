@@ -18,8 +18,6 @@ Only the max-k1 objective on one plant is covered (no box, no target crossover).
 from __future__ import annotations
 
 import functools
-import math
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -29,244 +27,35 @@ from motorloop.optimize.certificate import (
     certify_one,
     gm_holds,
 )
-from motorloop.optimize.encode import LOG_BOUND
+from motorloop.optimize.closed_form_curves import (
+    INVOLVES,
+    N_GRID,
+    RESIDUALS,
+    SPAN,
+    bounds_at,
+    hf_bounds,
+    hf_slack,
+    kink,
+    kink_crossover,
+    log_gain,
+    phase_zero,
+)
+from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP, best_one
 
 __all__ = ["ClosedFormArrays", "closed_form_optimum", "covered", "CLOSED_FORM", "NLP"]
-
-#: The values of ``method`` on a design.
-CLOSED_FORM, NLP = "closed form", "nlp"
-
-_N_GRID = 41
-_SPAN = 1e-4  # the grid covers [_SPAN x_top, x_top]
-_ZETA_CAP = float(np.exp(LOG_BOUND))
-
-
-def _math_namespace() -> SimpleNamespace:
-    """Python-float math with NumPy's edge values (nan, inf) instead of exceptions."""
-    inf, nan = math.inf, math.nan
-
-    def log(v: float) -> float:
-        return math.log(v) if v > 0 else (-inf if v == 0 else nan)
-
-    def sqrt(v: float) -> float:
-        return math.sqrt(v) if v >= 0 else nan
-
-    def periodic(f):  # noqa: ANN001, ANN202
-        return lambda v: f(v) if math.isfinite(v) else nan
-
-    return SimpleNamespace(
-        pi=math.pi, inf=inf, log=log, sqrt=sqrt, atan=math.atan, fabs=abs,
-        sin=periodic(math.sin), cos=periodic(math.cos),
-        where=lambda c, a, b: a if c else b, minimum=min, maximum=max,
-        isfinite=math.isfinite,
-    )  # fmt: skip
-
-
-def _numpy_namespace() -> SimpleNamespace:
-    from motorloop.derivation import compiled
-
-    ns = compiled.NUMPY
-    return SimpleNamespace(
-        **vars(ns), inf=np.inf, where=np.where, minimum=np.minimum, maximum=np.maximum,
-        isfinite=np.isfinite,
-    )  # fmt: skip
-
-
-_SCALAR = _math_namespace()
-
-
-@functools.cache
-def _formulas():  # noqa: ANN202
-    """Return the derivation's compiled functions (no lazy attribute look-up per call)."""
-    from motorloop.derivation import compiled
-
-    return compiled.load()
-
-
-@functools.cache
-def _vector() -> SimpleNamespace:
-    return _numpy_namespace()
-
-
-def _ns(x) -> SimpleNamespace:  # noqa: ANN001
-    """Return the math of ``x``: Python floats (one design: no NumPy call overhead) or arrays."""
-    return _SCALAR if isinstance(x, float) else _vector()
-
-
-def _phase_zero(x, phi, t, m=None):  # noqa: ANN001, ANN202
-    """Return the upper bound on zeta of a phase requirement: inf if none, 0 if unmeetable.
-
-    ``m`` is the math of ``x`` (default :func:`_ns`), or :func:`_shared_atan`'s.
-    """
-    compiled = _formulas()
-    m = m or _ns(x)
-    theta = phi - m.pi / 2 + m.atan(x) + x * t
-    zeta = compiled.pi_cf_zero_at_phase(x, phi, t, m=m)
-    return m.where(theta <= 0.0, m.inf, m.where(theta >= m.pi / 2, 0.0, zeta))
-
-
-def _hf_bounds(x, eps, h):  # noqa: ANN001, ANN202
-    compiled = _formulas()
-    m = _ns(x)
-    big_a = compiled.pi_cf_hf_a(x, eps, h, m=m)
-    big_b = compiled.pi_cf_hf_b(x, eps, h, m=m)
-    root = m.sqrt(m.fabs(big_b / big_a))
-    upper = m.where(big_a > 0, m.where(big_b >= 0, root, 0.0), m.inf)
-    lower = m.where((big_a < 0) & (big_b < 0), root, 0.0)
-    return upper, lower
-
-
-def _curves(x, q):  # noqa: ANN001, ANN202
-    """Return (uppers, lowers) on zeta at x: [pm, delay, hf], [hf, z_min]."""
-    hf_up, hf_lo = _hf_bounds(x, q["eps"], q["h"])
-    pm, delay = _phase_bounds(x, q)
-    return [pm, delay, hf_up], [hf_lo, q["zeta_min"]]
-
-
-def _log_gain(x, q, curves=None):  # noqa: ANN001, ANN202
-    """Log kappa of the best design at crossover x (-inf where no zeta is feasible).
-
-    ``curves`` are :func:`_curves` at ``x`` when the caller has them already.
-    """
-    compiled = _formulas()
-    m = _ns(x)
-    uppers, lowers = curves if curves is not None else _curves(x, q)
-    top = m.minimum(m.minimum(m.minimum(uppers[0], uppers[1]), uppers[2]), _ZETA_CAP)
-    bottom = m.maximum(lowers[0], lowers[1])
-    gain = m.log(compiled.pi_cf_gain_at_crossover(x, top, m=m))
-    floor = m.maximum(bottom, 1e-300)
-    if m is _SCALAR:
-        ok = (top > 0) & (m.log(top) >= m.log(floor) - 1e-12)
-    else:
-        ok = (top > 0) & _log_at_least(top, floor)
-    return m.where(ok & m.isfinite(gain), gain, -m.inf), top
-
-
-def _log_at_least(top: np.ndarray, floor: np.ndarray) -> np.ndarray:
-    """Return log(top) >= log(floor) - 1e-12, the logs taken only where it is in doubt.
-
-    ``floor`` is positive (or nan). At or above it the answer is yes, below
-    floor (1 - 1e-9) no (the log's rounding is far below 1e-12 there); in between, and
-    only there, the logs decide as they always did.
-    """
-    if top.size < 4096:  # a design or a few: two logs cost less than the test
-        return np.log(top) >= np.log(floor) - 1e-12
-    ok = top >= floor
-    near = ~ok & (top >= floor * (1.0 - 1e-9))
-    if near.any():
-        ok[near] = np.log(top[near]) >= np.log(floor[near]) - 1e-12
-    return ok
-
-
-def _hf_slack(x, zeta, q):  # noqa: ANN001, ANN202
-    """Log eps^2 - log |L(j h)|^2 of the design with crossover x and zero zeta."""
-    m = _ns(x)
-    x2, h2, z2 = x * x, q["h"] ** 2, zeta * zeta
-    ratio = x2 * (x2 + 1) * (h2 + z2) / (h2 * (h2 + 1) * (x2 + z2))
-    return 2.0 * m.log(q["eps"]) - m.log(ratio)
-
-
-def _phase_bounds(x, q):  # noqa: ANN001, ANN202
-    """Return the PM and the delay spec's upper bounds on zeta at ``x``."""
-    m = _shared_atan(x)
-    return _phase_zero(x, q["phi"], q["t_pm"], m), _phase_zero(x, 0.0, q["t_stab"], m)
-
-
-def _shared_atan(x) -> SimpleNamespace:  # noqa: ANN001
-    """Return the math of ``x`` with atan(x) computed once for an array ``x``.
-
-    Both phase bounds, and the derivation's zero formula inside each, take atan of the
-    same crossovers: four passes of the slowest ufunc over the search grid become one,
-    and every other argument still goes to arctan (the same values, to the bit).
-    """
-    m = _ns(x)
-    if m is _SCALAR or x.size < 4096:  # one design's grid: not worth a namespace
-        return m
-    at = np.arctan(x)
-    return SimpleNamespace(**{**vars(m), "atan": lambda v: at if v is x else np.arctan(v)})
-
-
-def _phase_bound(which: int, x, q):  # noqa: ANN001, ANN202
-    if which == 0:
-        return _phase_zero(x, q["phi"], q["t_pm"])
-    return _phase_zero(x, 0.0, q["t_stab"])
-
-
-def _kink(x, q):  # noqa: ANN001, ANN202
-    m = _ns(x)
-    pm, delay = _phase_bounds(x, q)
-    return m.log(pm) - m.log(delay)
-
-
-def _kink_crossover(q):  # noqa: ANN001, ANN202
-    compiled = _formulas()
-    with np.errstate(all="ignore"):
-        return compiled.pi_cf_pm_delay_crossover(q["phi"], q["t_pm"], q["t_stab"], m=_vector())
-
-
-def _meets_hf(which: int):  # noqa: ANN202
-    def residual(x, q):  # noqa: ANN001, ANN202
-        return _hf_slack(x, _phase_bound(which, x, q), q)
-
-    return residual
-
-
-def _meets_zero_bound(which: int):  # noqa: ANN202
-    def residual(x, q):  # noqa: ANN001, ANN202
-        m = _ns(x)
-        return m.log(_phase_bound(which, x, q)) - m.log(q["zeta_min"])
-
-    return residual
-
-
-def _stationary_pm(x, q):  # noqa: ANN001, ANN202
-    compiled = _formulas()
-    return compiled.pi_cf_phase_gain_slope(x, q["phi"], q["t_pm"], m=_ns(x))
-
-
-def _stationary_delay(x, q):  # noqa: ANN001, ANN202
-    compiled = _formulas()
-    return compiled.pi_cf_phase_gain_slope(x, 0.0, q["t_stab"], m=_ns(x))
-
-
-def _stationary_hf(x, q):  # noqa: ANN001, ANN202
-    compiled = _formulas()
-    # Only an upper bound (A > 0) can be the one binding spec: kappa grows with zeta.
-    m = _ns(x)
-    if m is _SCALAR and not compiled.pi_cf_hf_a(x, q["eps"], q["h"], m=m) > 0:
-        return math.nan
-    upper = compiled.pi_cf_hf_a(x, q["eps"], q["h"], m=m) > 0
-    return m.where(upper, compiled.pi_cf_hf_gain_slope(x, q["eps"], q["h"], m=m), math.nan)
-
-
-#: Every equation whose root may be the optimum: the PM/delay crossing; the HF barrier
-#: and the zero's bound met along the PM and the delay bounds; the stationary points
-#: along the PM, delay and HF bounds.
-_RESIDUALS = (
-    _kink,
-    _meets_hf(0),
-    _meets_hf(1),
-    _meets_zero_bound(0),
-    _meets_zero_bound(1),
-    _stationary_pm,
-    _stationary_delay,
-    _stationary_hf,
-)
-#: The upper bounds (0 pm, 1 delay, 2 hf) each residual follows, in _RESIDUALS' order.
-_INVOLVES = ((0, 1), (0,), (1,), (0,), (1,), (0,), (1,), (2,))
 
 
 def _roots(points, q):  # noqa: ANN001, ANN202
     """Roots of every residual with a sign change between consecutive ``points``.
 
-    Returns an array (len(points) - 1, len(_RESIDUALS), n), nan where no root.
+    Returns an array (len(points) - 1, len(RESIDUALS), n), nan where no root.
     """
     n = points[0].size
-    out = np.full((len(points) - 1, len(_RESIDUALS), n), np.nan)
+    out = np.full((len(points) - 1, len(RESIDUALS), n), np.nan)
     stacked = np.stack(points)
-    uppers, _ = _curves(stacked, q)
+    uppers, _ = bounds_at(stacked, q)
     relevant = _relevant(uppers)
-    for k, residual in enumerate(_RESIDUALS):
+    for k, residual in enumerate(RESIDUALS):
         # only the designs where this equation can decide are evaluated (element-wise
         # the same numbers as over all of them)
         cols = np.flatnonzero(relevant[k])
@@ -279,8 +68,8 @@ def _roots(points, q):  # noqa: ANN001, ANN202
             ok = np.isfinite(values[:-1]) & np.isfinite(values[1:]) & (values[:-1] * values[1:] < 0)
         for j in range(len(points) - 1):
             sel = np.flatnonzero(ok[j])
-            if sel.size and residual is _kink:  # the derivation's explicit crossing
-                out[j, k, cols[sel]] = _kink_crossover(qk)[sel]
+            if sel.size and residual is kink:  # the derivation's explicit crossing
+                out[j, k, cols[sel]] = kink_crossover(qk)[sel]
             elif sel.size:
                 out[j, k, cols[sel]] = _illinois(
                     residual, pts[j, sel], pts[j + 1, sel], values[j, sel], values[j + 1, sel],
@@ -297,16 +86,16 @@ _FROM_BOUNDS = (("kink", 0), ("hf", 0), ("hf", 1), ("zero", 0), ("zero", 1), Non
 def _at_points(k: int, x: np.ndarray, q: dict, bounds: list[np.ndarray]) -> np.ndarray:
     """Residual ``k`` at the bracket points ``x``, reusing the phase bounds found there.
 
-    The same arithmetic as ``_RESIDUALS[k](x, q)``, which would evaluate the bounds again.
+    The same arithmetic as ``RESIDUALS[k](x, q)``, which would evaluate the bounds again.
     """
     how = _FROM_BOUNDS[k]
     if how is None:
-        return _RESIDUALS[k](x, q)
+        return RESIDUALS[k](x, q)
     kind, which = how
     if kind == "kink":
         return np.log(bounds[0]) - np.log(bounds[1])
     if kind == "hf":
-        return _hf_slack(x, bounds[which], q)
+        return hf_slack(x, bounds[which], q)
     return np.log(bounds[which]) - np.log(q["zeta_min"])
 
 
@@ -319,7 +108,7 @@ def _relevant(uppers):  # noqa: ANN001, ANN202
     """
     which = np.argmin(np.stack(uppers), axis=0)  # 0 pm, 1 delay, 2 hf; per point and row
     on = [np.any(which == u, axis=0) for u in range(3)]
-    return np.array([np.all([on[u] for u in bounds], axis=0) for bounds in _INVOLVES])
+    return np.array([np.all([on[u] for u in bounds], axis=0) for bounds in INVOLVES])
 
 
 def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
@@ -421,16 +210,16 @@ def _optimum(p: np.ndarray, log_zeta_min: np.ndarray, margins: bool) -> ClosedFo
     x_hf = np.maximum(x_hf, np.sqrt(np.maximum(q["eps"] ** 2 * (q["h"] ** 2 + 1) - 1, 0.0)))
     x_top = 1.01 * np.minimum(np.pi / delay, x_hf)
     j, peak = _grid_search(x_top, q)
-    inside = (j > 0) & (j < _N_GRID - 1) & np.isfinite(peak)
-    jj = np.clip(j, 1, _N_GRID - 2)
+    inside = (j > 0) & (j < N_GRID - 1) & np.isfinite(peak)
+    jj = np.clip(j, 1, N_GRID - 2)
     unit = _unit_grid()
     if np.any(q["t_pm"] > 0):  # a finite GM: screen it at the grid's best point
-        best_gain, best_zeta = _log_gain(x_top * unit[j], q)
+        best_gain, best_zeta = log_gain(x_top * unit[j], q)
         inside &= gm_holds(best_gain, np.log(best_zeta), q)
     lo, mid, hi = x_top * unit[jj - 1], x_top * unit[jj], x_top * unit[jj + 1]
     if n == 1 and inside[0]:
         one = {key: float(val[0]) for key, val in q.items()}
-        point = _best_one(float(lo[0]), float(mid[0]), float(hi[0]), one)
+        point = best_one(float(lo[0]), float(mid[0]), float(hi[0]), one)
         return certify_one(point[1], point[2], point[0], q, one, margins=margins)
     log_kappa, log_zeta, x_best = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     idx = np.flatnonzero(inside)
@@ -463,7 +252,7 @@ def _grid_search(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
         grid = x_top[block, None] * unit
         qb = {key: np.asarray(val)[block, None] for key, val in q.items()}
         curves = None if groups is None else _shared_curves(grid, qb, x_top, q, groups, block)
-        gain, _ = _log_gain(grid, qb, curves)
+        gain, _ = log_gain(grid, qb, curves)
         j[block] = np.argmax(gain, axis=1)
         peak[block] = gain[np.arange(grid.shape[0]), j[block]]
     return j, peak
@@ -498,7 +287,7 @@ def _shared_groups(x_top: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray] 
 
 
 def _shared_curves(grid, qb, x_top, q, groups, block):  # noqa: ANN001, ANN202
-    """:func:`_curves` on a block's grid, the PM and HF bounds once per group in it.
+    """:func:`bounds_at` on a block's grid, the PM and HF bounds once per group in it.
 
     Only the groups present in the block are evaluated (memory stays one block's), and
     None is returned where the block's designs share too little to gain.
@@ -509,14 +298,14 @@ def _shared_curves(grid, qb, x_top, q, groups, block):  # noqa: ANN001, ANN202
     rep = groups[1][present]
     rows = x_top[rep, None] * _unit_grid()[None, :]
     qr = {key: np.asarray(q[key])[rep, None] for key in _SHARED_KEYS}
-    pm = _phase_zero(rows, qr["phi"], qr["t_pm"])[local]
-    hf_up, hf_lo = (v[local] for v in _hf_bounds(rows, qr["eps"], qr["h"]))
-    delay = _phase_zero(grid, 0.0, qb["t_stab"])
+    pm = phase_zero(rows, qr["phi"], qr["t_pm"])[local]
+    hf_up, hf_lo = (v[local] for v in hf_bounds(rows, qr["eps"], qr["h"]))
+    delay = phase_zero(grid, 0.0, qb["t_stab"])
     return [pm, delay, hf_up], [hf_lo, qb["zeta_min"]]
 
 
 def _candidate_gains(xs: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_log_gain` at the finite candidates ``xs`` (one column per design), -inf elsewhere.
+    """:func:`log_gain` at the finite candidates ``xs`` (one column per design), -inf elsewhere.
 
     Most equations have no root in a design's bracket (nan): only the roots found and the
     grid's best point (row 0, always finite) are evaluated, element by element as before.
@@ -524,79 +313,13 @@ def _candidate_gains(xs: np.ndarray, q: dict) -> tuple[np.ndarray, np.ndarray]:
     at = np.nonzero(np.isfinite(xs))
     values = np.full(xs.shape, -np.inf)
     tops = np.full(xs.shape, np.nan)
-    values[at], tops[at] = _log_gain(xs[at], {key: val[at[1]] for key, val in q.items()})
+    values[at], tops[at] = log_gain(xs[at], {key: val[at[1]] for key, val in q.items()})
     return values, tops
 
 
 @functools.cache
 def _unit_grid() -> np.ndarray:
-    return np.geomspace(_SPAN, 1.0, _N_GRID)
-
-
-def _safe(f, x: float, q: dict) -> float:  # noqa: ANN001
-    """``f(x, q)`` in Python floats, nan where the float arithmetic itself gives up."""
-    try:
-        return float(f(x, q))
-    except (ZeroDivisionError, OverflowError, ValueError):
-        return math.nan
-
-
-def _best_one(lo: float, mid: float, hi: float, q: dict) -> tuple[float, float, float]:
-    """One design's :func:`_roots` and choice in Python floats: (x, log kappa, log zeta)."""
-    candidates = [mid]
-    points = (lo, mid, hi)
-    try:
-        uppers = [_curves(x, q)[0] for x in points]
-    except (ZeroDivisionError, OverflowError, ValueError):
-        return math.nan, math.nan, math.nan
-    which = {up.index(min(up)) for up in uppers}
-    relevant = [all(u in which for u in bounds) for bounds in _INVOLVES]
-    for residual, wanted in zip(_RESIDUALS, relevant, strict=True):
-        if not wanted:
-            continue
-        values = [_safe(residual, x, q) for x in points]
-        for j in range(2):
-            f0, f1 = values[j], values[j + 1]
-            if not (math.isfinite(f0) and math.isfinite(f1) and f0 * f1 < 0):
-                continue
-            if residual is _kink:
-                candidates.append(_safe(lambda _x, q: _kink_crossover(q), 0.0, q))
-            else:
-                candidates.append(_illinois_one(residual, points[j], points[j + 1], f0, f1, q))
-    best = (-math.inf, math.nan, math.nan)
-    for x in candidates:
-        if not (math.isfinite(x) and points[0] <= x <= points[2]):
-            continue
-        try:
-            gain, top = _log_gain(x, q)
-        except (ZeroDivisionError, OverflowError, ValueError):
-            continue
-        if gain > best[0]:
-            best = (gain, x, top)
-    gain, x, top = best
-    return x, gain, _SCALAR.log(top) if math.isfinite(x) else math.nan
-
-
-def _illinois_one(residual, lo: float, hi: float, g0: float, g1: float, q: dict) -> float:  # noqa: ANN001
-    """:func:`_illinois` for one root in Python floats."""
-    x0, x1 = math.log(lo), math.log(hi)
-    previous = x0
-    for _ in range(60):
-        x = x1 - g1 * (x1 - x0) / (g1 - g0)
-        if not (math.isfinite(x) and min(x0, x1) < x < max(x0, x1)):
-            x = 0.5 * (x0 + x1)
-        g = _safe(residual, math.exp(x), q)
-        if not math.isfinite(g):
-            return math.nan
-        if (g > 0) == (g1 > 0):
-            g0 *= 0.5
-        else:
-            x0, g0 = x1, g1
-        x1, g1 = x, g
-        if abs(x - previous) <= 1e-14 * max(1.0, abs(x)) or g == 0:
-            break
-        previous = x
-    return math.exp(x1)
+    return np.geomspace(SPAN, 1.0, N_GRID)
 
 
 def covered(p: np.ndarray, lbg_last: np.ndarray, n_plants: int = 1) -> np.ndarray:

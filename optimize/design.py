@@ -17,14 +17,16 @@ from motorloop.errors import ParameterError, SolverError
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize.encode import Encoded, Objective, encode
 from motorloop.optimize.loop_margins import LoopFigures, loop_figures, violated
-from motorloop.optimize.problem import OBJECTIVE_WEIGHTS, G
 from motorloop.optimize.result import PIDesign
-from motorloop.specs import SPEC_NAMES, Specs
+from motorloop.optimize.scalar_figures import pi_loop_figures
+from motorloop.specs import Specs
 
 if TYPE_CHECKING:
     from motorloop.optimize.solve import Solution
 
-__all__ = ["design_pi", "encode_design", "DEFAULT_Z_MIN_FRACTION", "DesignOptions"]
+__all__ = [
+    "design_pi", "encode_design", "checked_options", "DEFAULT_Z_MIN_FRACTION", "DesignOptions",
+]  # fmt: skip
 
 #: Without a lower bound on z the crossover objective runs off to P-only control; the
 #: default keeps the zero within a decade of the plant pole: z >= a/10.
@@ -49,13 +51,40 @@ def encode_design(
     target_crossover_rad_s: float | None = None,
 ) -> Encoded:
     """Validate the options and encode the problem (plant 0 is nominal)."""
+    objective, z_min_rad_s = checked_options(
+        plants[0], objective, z_min_rad_s=z_min_rad_s, target_crossover_rad_s=target_crossover_rad_s
+    )
+    return encode(
+        plants,
+        specs,
+        objective,
+        safety=safety,
+        z_min_rad_s=z_min_rad_s,
+        target_crossover_rad_s=target_crossover_rad_s,
+    )
+
+
+def checked_options(
+    plant: FirstOrderPlant,
+    objective: Objective | str,
+    *,
+    z_min_rad_s: float | None,
+    target_crossover_rad_s: float | None,
+) -> tuple[Objective, float | None]:
+    """Return the objective and the zero's bound (its default filled in), or raise.
+
+    Raises
+    ------
+    ParameterError
+        If the objective is unknown, or an option is out of range or not its objective's.
+    """
     try:
         objective = Objective(objective)
     except ValueError:
         choices = ", ".join(o.value for o in Objective)
         raise ParameterError(f"objective must be one of {choices}; got {objective!r}") from None
     if objective is Objective.CROSSOVER and z_min_rad_s is None:
-        z_min_rad_s = DEFAULT_Z_MIN_FRACTION * plants[0].a
+        z_min_rad_s = DEFAULT_Z_MIN_FRACTION * plant.a
     if z_min_rad_s is not None and not (math.isfinite(z_min_rad_s) and z_min_rad_s > 0):
         raise ParameterError(f"z_min_rad_s must be a positive number; got {z_min_rad_s!r}")
     if objective is Objective.ENERGY:
@@ -69,14 +98,7 @@ def encode_design(
             )
     elif target_crossover_rad_s is not None:
         raise ParameterError("target_crossover_rad_s is only used by the energy objective")
-    return encode(
-        plants,
-        specs,
-        objective,
-        safety=safety,
-        z_min_rad_s=z_min_rad_s,
-        target_crossover_rad_s=target_crossover_rad_s,
-    )
+    return objective, z_min_rad_s
 
 
 def design_pi(
@@ -118,8 +140,8 @@ def design_pi(
     -------
     PIDesign
         The controller, its figures with the exact delay, binding specs, solver status,
-        and ``method``: "closed form" (:mod:`motorloop.optimize.closed_form`, certified by
-        KKT and the vectorised margins) or "nlp".
+        and ``method``: "closed form" (:mod:`motorloop.optimize.closed_form_one`, in
+        Python floats, certified by KKT and the loop's own margins) or "nlp".
 
     Raises
     ------
@@ -135,17 +157,21 @@ def design_pi(
     (10.533, 8.402, 80.0)
     """
     specs = specs or Specs()
-    enc = encode_design(
+    kind, z_min = checked_options(
+        plant, objective, z_min_rad_s=z_min_rad_s, target_crossover_rad_s=target_crossover_rad_s
+    )
+    if kind is Objective.KI:  # the closed form covers max k1 on one plant, no target
+        fast = _closed_form_design(plant, specs, safety, z_min)
+        if fast is not None:
+            return fast
+    enc = encode(
         [plant],
         specs,
-        objective,
+        kind,
         safety=safety,
-        z_min_rad_s=z_min_rad_s,
+        z_min_rad_s=z_min,
         target_crossover_rad_s=target_crossover_rad_s,
     )
-    fast = _closed_form_design(enc, specs, safety)
-    if fast is not None:
-        return fast
     # The NLP's modules load only when the closed form does not answer (a cold CLI).
     from motorloop.optimize.infeasible import diagnose
     from motorloop.optimize.solve import solve
@@ -165,39 +191,37 @@ def design_pi(
     return finish(enc, specs, sol, safety)
 
 
-def _closed_form_design(enc: Encoded, specs: Specs, safety: float) -> PIDesign | None:
-    """Return the certified closed-form design where it covers the problem, else None.
+def _closed_form_design(
+    plant: FirstOrderPlant, specs: Specs, safety: float, z_min_rad_s: float | None
+) -> PIDesign | None:
+    """Return the certified closed-form design (Python floats, no NumPy), else None.
 
-    The closed form certifies KKT; the margins are this design's own figures (the exact
-    engine of :func:`loop_figures`), checked here: a miss, or a GM that binds (the closed
-    form has no GM bound), leaves the design to the NLP.
+    The closed form certifies KKT (:mod:`motorloop.optimize.closed_form_one`); the
+    margins are this design's own figures, recomputed from the loop
+    (:func:`~motorloop.optimize.scalar_figures.pi_loop_figures`) and checked here: a
+    miss, or a GM that binds (the closed form has no GM bound), leaves it to the NLP.
     """
-    from motorloop.optimize.closed_form import CLOSED_FORM, closed_form_optimum
+    from motorloop.optimize.closed_form_one import CLOSED_FORM, closed_form_one, one_problem
 
-    # design_pi sets no relaxation weights: max k1, one plant, no target is the test.
-    if len(enc.plants) != 1 or math.isfinite(enc.lbg[-1]) or enc.p[G["w_ki"]] != 1.0:
-        return None
-    cf = closed_form_optimum(enc.p[:, None], enc.lbx[1:], margins=False)
-    if not cf.certified[0]:
+    point = closed_form_one(one_problem(plant, specs, safety=safety, z_min_rad_s=z_min_rad_s))
+    if point is None:
         return None
     controller = PIController(
-        k1=math.exp(float(cf.log_kappa[0])) * enc.k1_scale,
-        z=math.exp(float(cf.log_zeta[0])) * enc.z_scale,
+        k1=math.exp(point.log_kappa) * plant.a / plant.k0, z=math.exp(point.log_zeta) * plant.a
     )
-    figures = loop_figures(enc.plants[0], controller, specs)
+    figures = pi_loop_figures(plant, controller, specs)
     room = figures.gain_margin_db >= specs.tightened(safety).gm_db + 1e-6
     if violated(figures, specs, safety, 1e-7) or not room:
         return None
-    names = [name for j, name in enumerate(SPEC_NAMES) if cf.active[j, 0]]
     return PIDesign(
-        plant=enc.plants[0],
+        plant=plant,
         specs=specs,
         controller=controller,
         objective=Objective.KI,
         safety=safety,
         figures=figures,
-        binding=tuple(names),
-        multipliers={n: abs(float(cf.multipliers[SPEC_NAMES.index(n), 0])) for n in names},
+        binding=point.binding,
+        multipliers=point.multipliers,
         status="Solve_Succeeded",
         iterations=0,
         method=CLOSED_FORM,
@@ -237,5 +261,7 @@ def _verify(f: LoopFigures, specs: Specs, safety: float) -> None:
 
 
 def _objective_of(enc: Encoded) -> Objective:
+    from motorloop.optimize.problem import OBJECTIVE_WEIGHTS, G  # its layout is NumPy's
+
     weights = [enc.p[G[name]] for name in OBJECTIVE_WEIGHTS]
     return list(Objective)[weights.index(1.0)]

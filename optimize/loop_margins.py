@@ -9,14 +9,16 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
 
 from motorloop.controller import PIController
 from motorloop.display import RichDisplay
 from motorloop.model import FirstOrderPlant
 from motorloop.specs import SPEC_NAMES, Specs, delay_margin_s
+
+if TYPE_CHECKING:  # NumPy loads with the first array evaluated: a closed-form design has none
+    import numpy as np
 
 __all__ = [
     "LoopFigures",
@@ -103,6 +105,8 @@ def _args(plant: FirstOrderPlant, pi: PIController) -> tuple[float, float, float
 
 @functools.cache
 def _unit_grid(samples: int) -> np.ndarray:
+    import numpy as np
+
     return np.geomspace(1e-6, 1.0, samples)
 
 
@@ -123,6 +127,8 @@ def phase_crossovers(
     A log scan finds the first sign change of arg L + pi on (0, pi/tau], then bisection
     polishes it inside that bracket (nan where tau = 0).
     """
+    import numpy as np
+
     from motorloop.derivation import compiled
 
     ns = compiled.NUMPY
@@ -190,6 +196,8 @@ def loop_figure_arrays(
         max(PM_own, 0)/wc with the plant's own dead time in the loop, |L| at the HF
         barrier and the step's actuation energy.
     """
+    import numpy as np
+
     from motorloop.derivation import compiled
 
     ns = compiled.NUMPY
@@ -243,9 +251,10 @@ def violated(figures: LoopFigures, specs: Specs, safety: float, tol: float) -> l
     """Return the names of the specs, tightened by ``safety``, that ``figures`` miss.
 
     ``tol`` is the absolute slack on PM (deg), GM and HF (dB), relative on the delay.
+    Plain float comparisons (a NaN figure misses its spec), so no NumPy is needed.
     """
-    masks = violation_masks(figures, specs, safety, tol)
-    return [name for name in SPEC_NAMES if bool(np.any(masks[name]))]
+    met = _met(figures, specs.tightened(safety), tol)
+    return [name for name in SPEC_NAMES if not met[name]]
 
 
 def violation_masks(
@@ -255,12 +264,23 @@ def violation_masks(
 
     The one rule :func:`violated` and the batch's gate apply (tolerances as there).
     """
-    tight = specs.tightened(safety)
+    import numpy as np
+
+    arrays = SimpleNamespace(**{name: np.asarray(getattr(figures, name)) for name in _CHECKED})
     with np.errstate(invalid="ignore"):
-        met = {
-            "gm": np.asarray(figures.gain_margin_db) >= tight.gm_db - tol,
-            "pm": np.asarray(figures.phase_margin_deg) >= tight.pm_deg - tol,
-            "hf": np.asarray(figures.hf_gain_db) <= tight.hf_gain_db + tol,
-            "delay": np.asarray(figures.delay_margin_s) >= tight.delay_s * (1 - tol),
-        }
-    return {name: ~met[name] for name in SPEC_NAMES}
+        met = _met(arrays, specs.tightened(safety), tol)
+    return {name: ~np.asarray(met[name]) for name in SPEC_NAMES}
+
+
+#: The figures the specs bound.
+_CHECKED = ("gain_margin_db", "phase_margin_deg", "hf_gain_db", "delay_margin_s")
+
+
+def _met(figures: Any, tight: Specs, tol: float) -> dict[str, Any]:
+    """Per spec, whether ``figures`` (floats or arrays) meet ``tight`` within ``tol``."""
+    return {
+        "gm": figures.gain_margin_db >= tight.gm_db - tol,
+        "pm": figures.phase_margin_deg >= tight.pm_deg - tol,
+        "hf": figures.hf_gain_db <= tight.hf_gain_db + tol,
+        "delay": figures.delay_margin_s >= tight.delay_s * (1 - tol),
+    }

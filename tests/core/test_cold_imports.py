@@ -39,11 +39,24 @@ def _offenders(names: set[str], banned: tuple[str, ...]) -> list[str]:
     return sorted(n for n in names if any(n == b or n.startswith(b + ".") for b in banned))
 
 
-def test_a_cold_design_imports_no_solver_or_plotting_when_the_closed_form_answers():
+def test_a_cold_design_imports_no_numerical_package_when_the_closed_form_answers():
+    # The one-design closed form and its certificate are Python floats (optimize/
+    # closed_form_one.py, scalar_figures.py): not even NumPy loads.
     names, out = _imported("design", "--k0", "18.5", "--a", "40", "--json")
     assert json.loads(out)["method"] == "closed form"
-    assert "numpy" in names  # the closed form is NumPy: listed, so the check can see
-    assert _offenders(names, HEAVY + NLP_ONLY + LOOP_ONLY) == []
+    assert "motorloop.optimize.closed_form_one" in names  # listed, so the check can see
+    assert _offenders(names, ("numpy",) + HEAVY + NLP_ONLY + LOOP_ONLY) == []
+
+
+def test_a_cold_design_the_closed_form_leaves_to_the_nlp_imports_the_solver():
+    # The other side of the check: robust semantics on a delayed loop bind GM, which the
+    # closed form does not cover, and the same listing then shows NumPy and CasADi.
+    names, out = _imported(
+        "design", "--k0", "2.5", "--a", "5", "--dead-time", "0.003", "--semantics", "robust",
+        "--json",
+    )  # fmt: skip
+    assert json.loads(out)["method"] == "nlp"
+    assert {"numpy", "casadi"} <= names
 
 
 @pytest.mark.parametrize("argv", [("--help",), ("design", "--help")])
@@ -55,7 +68,6 @@ def test_help_imports_no_numerical_package(argv):
 def test_top_level_help_does_not_import_numpy():
     names, _ = _imported("--help")
     assert "motorloop.cli" in names and _offenders(names, ("numpy",)) == []
-
 
 
 def test_design_help_imports_no_numpy_nor_the_discrete_loop():

@@ -144,12 +144,12 @@ def test_a_design_that_fails_its_own_check_exits_1(monkeypatch, capsys):
     from motorloop.cli import main
     from motorloop.optimize import design as design_module
 
-    real = design_module.loop_figures
+    def off(real):
+        return lambda *args: dataclasses.replace(real(*args), phase_margin_deg=10.0)
 
-    def off(*args, **kwargs):
-        return dataclasses.replace(real(*args, **kwargs), phase_margin_deg=10.0)
-
-    monkeypatch.setattr(design_module, "loop_figures", off)
+    # Both the closed form's figures (refused: the NLP answers) and the NLP's miss it.
+    for name in ("loop_figures", "pi_loop_figures"):
+        monkeypatch.setattr(design_module, name, off(getattr(design_module, name)))
     assert main(["design", "--k0", "2.5", "--a", "5", "--json"]) == 1
     out, err = capsys.readouterr()
     assert out == "" and len(err.strip().splitlines()) == 1 and "pm" in err

@@ -180,17 +180,17 @@ def test_a_closed_form_row_whose_figures_fail_is_an_error_not_a_design(monkeypat
 def test_one_design_whose_closed_form_is_not_the_optimum_goes_to_the_nlp(monkeypatch):
     # The one-design path certifies in Python floats: a point off the optimum fails its
     # KKT check and design_pi answers with the NLP, the same design.
-    from motorloop.optimize import closed_form
+    from motorloop.optimize import closed_form_one
 
     plant = FirstOrderPlant(18.5, 40.0)
     good = design_pi(plant)
-    real = closed_form._best_one
+    real = closed_form_one.best_one
 
     def off(lo, mid, hi, q):
         x, log_kappa, log_zeta = real(lo, mid, hi, q)
         return x, log_kappa - 1e-3, log_zeta
 
-    monkeypatch.setattr(closed_form, "_best_one", off)
+    monkeypatch.setattr(closed_form_one, "best_one", off)
     d = design_pi(plant)
     assert good.method == CLOSED_FORM and d.method == NLP
     assert_allclose([d.k1, d.z], [good.k1, good.z], rtol=1e-8)

@@ -13,14 +13,8 @@ from numpy.testing import assert_array_equal
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize import closed_form
 from motorloop.optimize.batch import _columns
-from motorloop.optimize.closed_form import (
-    _candidate_gains,
-    _log_gain,
-    _params,
-    _phase_bounds,
-    _phase_zero,
-    closed_form_optimum,
-)
+from motorloop.optimize.closed_form import _candidate_gains, _params, closed_form_optimum
+from motorloop.optimize.closed_form_curves import _log_at_least, log_gain, phase_bounds, phase_zero
 from motorloop.optimize.design import encode_design
 from motorloop.specs import Specs
 
@@ -67,9 +61,9 @@ def test_the_shared_arctan_gives_the_phase_bounds_bit_for_bit():
     q = {key: val[:, None] for key, val in _params(p, np.exp(zmin)).items()}
     x = np.geomspace(1e-4, 3.0, 41)[None, :] * np.ones((200, 1))
     with np.errstate(all="ignore"):
-        pm, delay = _phase_bounds(x, q)
-        assert_array_equal(pm, _phase_zero(x, q["phi"], q["t_pm"]))
-        assert_array_equal(delay, _phase_zero(x, 0.0, q["t_stab"]))
+        pm, delay = phase_bounds(x, q)
+        assert_array_equal(pm, phase_zero(x, q["phi"], q["t_pm"]))
+        assert_array_equal(delay, phase_zero(x, 0.0, q["t_stab"]))
 
 
 def test_the_candidates_are_evaluated_as_over_the_whole_array():
@@ -81,7 +75,7 @@ def test_the_candidates_are_evaluated_as_over_the_whole_array():
     xs[0] = 0.3
     with np.errstate(all="ignore"):
         values, tops = _candidate_gains(xs, q)
-        full, full_tops = _log_gain(xs, q)
+        full, full_tops = log_gain(xs, q)
     finite = np.isfinite(xs)
     assert_array_equal(values, np.where(finite, full, -np.inf))
     assert_array_equal(tops[finite], full_tops[finite])
@@ -99,7 +93,7 @@ def test_the_log_comparison_is_decided_as_the_logs_decide_it():
     top[::79] = 1e-310
     with np.errstate(all="ignore"):
         want = np.log(top) >= np.log(floor) - 1e-12
-    assert_array_equal(closed_form._log_at_least(top, floor), want)
+    assert_array_equal(_log_at_least(top, floor), want)
 
 
 def test_designs_that_share_the_pm_and_hf_bounds_get_them_to_the_bit(monkeypatch):
