@@ -40,7 +40,7 @@ from motorloop.optimize.closed_form_curves import (
     log_gain,
     phase_zero,
 )
-from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP, best_one
+from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP, POLE_FACTOR, best_one
 
 __all__ = ["ClosedFormArrays", "closed_form_optimum", "covered", "CLOSED_FORM", "NLP"]
 
@@ -116,12 +116,15 @@ def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
 
     The brackets' ends are finite, so a secant step that is nan or infinite fails the
     inside test and bisects. Rows leave the arrays only in an iteration where some
-    finish (most iterations of the slow tail finish none).
+    finish (most iterations of the slow tail finish none). A residual past
+    :data:`~.closed_form_one.POLE_FACTOR` times its bracket's larger end value is a
+    sign change through a pole, no root: nan, as in the one-design search.
     """
     x0, x1 = np.log(lo), np.log(hi)
     result = np.exp(x1)
     active = np.arange(lo.size)
     previous = x0
+    limit = POLE_FACTOR * np.maximum(np.abs(g0), np.abs(g1))
     qa = q
     with np.errstate(all="ignore"):
         for _ in range(60):
@@ -134,7 +137,7 @@ def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
             scale = np.maximum(1.0, np.abs(x))
             done = (np.abs(x - previous) <= 1e-14 * scale) | (g == 0)
             done |= np.abs(x1 - x0) <= 4e-16 * scale
-            lost = ~np.isfinite(g)  # a sign change through a pole or a gap, not a root
+            lost = ~(np.abs(g) <= limit)  # through a pole or a gap (nan, inf): no root
             stop = done | lost
             if not stop.any():
                 previous = x
@@ -144,7 +147,9 @@ def _illinois(residual, lo, hi, g0, g1, q):  # noqa: ANN001, ANN202
             keep = ~stop
             if not keep.any():
                 break
-            active, x0, x1, g0, g1, previous = (v[keep] for v in (active, x0, x1, g0, g1, x))
+            active, x0, x1, g0, g1, previous, limit = (
+                v[keep] for v in (active, x0, x1, g0, g1, x, limit)
+            )
             qa = {key: val[active] for key, val in q.items()}
         result[active] = np.exp(x1)
     return result

@@ -94,9 +94,37 @@ def phase_zero(x, phi, t, m=None):  # noqa: ANN001, ANN202
     """
     compiled = formulas()
     m = m or math_of(x)
-    theta = phi - m.pi / 2 + m.atan(x) + x * t
-    zeta = compiled.pi_cf_zero_at_phase(x, phi, t, m=m)
+    at = m.atan(x)
+    theta = phi - m.pi / 2 + at + x * t
+    if m is SCALAR or x.size < 4096:
+        zeta = compiled.pi_cf_zero_at_phase(x, phi, t, m=m)
+    else:
+        zeta = _zero_where_needed(x, phi, t, at, theta)
     return m.where(theta <= 0.0, m.inf, m.where(theta >= m.pi / 2, 0.0, zeta))
+
+
+def _zero_where_needed(x, phi, t, at, theta):  # noqa: ANN001, ANN202
+    """Return the derivation's zero on a large array, only where :func:`phase_zero` keeps it.
+
+    Outside 0 < theta < pi/2 the bound is inf or 0 whatever the formula gives, and on a
+    search grid that is most points (three in four on a batch's delay bound): its sine,
+    cosine and division are skipped there. The kept elements are the same arithmetic on
+    the same values (atan(x) passed in), so they match the full evaluation to the bit.
+    """
+    import numpy as np
+
+    keep = ~((theta <= 0.0) | (theta >= np.pi / 2))  # NaN kept: the formula decides it
+    shape = np.broadcast_shapes(np.shape(x), np.shape(phi), np.shape(t))
+    zeta = np.zeros(shape)
+    x_k = np.broadcast_to(x, shape)[keep]
+    at_k = np.broadcast_to(at, shape)[keep]
+    m_k = SimpleNamespace(
+        **{**vars(vector_math()), "atan": lambda v: at_k if v is x_k else np.arctan(v)}
+    )
+    zeta[keep] = formulas().pi_cf_zero_at_phase(
+        x_k, np.broadcast_to(phi, shape)[keep], np.broadcast_to(t, shape)[keep], m=m_k
+    )
+    return zeta
 
 
 def quotient(num: float, den: float) -> float:

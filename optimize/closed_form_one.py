@@ -34,7 +34,7 @@ from motorloop.optimize.encode import LOG_BOUND, plant_row
 from motorloop.specs import SPEC_NAMES, Specs, db_to_ln
 
 __all__ = [
-    "ACTIVE_TOL", "CLOSED_FORM", "KKT_TOL", "NLP", "ClosedFormPoint", "best_one",
+    "ACTIVE_TOL", "CLOSED_FORM", "KKT_TOL", "NLP", "POLE_FACTOR", "ClosedFormPoint", "best_one",
     "closed_form_one", "constraints", "kkt_one", "one_problem", "unit_grid",
 ]  # fmt: skip
 
@@ -44,7 +44,7 @@ CLOSED_FORM, NLP = "closed form", "nlp"
 #: |g| <= ACTIVE_TOL max(1, |g|): the constraint binds. KKT_TOL: the KKT residual allowed.
 ACTIVE_TOL, KKT_TOL = 1e-9, 1e-6
 #: A residual this many times its bracket's larger end value is a pole, not a root.
-_POLE = 1e3
+POLE_FACTOR = 1e3
 #: Plain :mod:`math` for the compiled formulas where the grid's branches keep every
 #: argument in range (the safe namespace's wrappers cost more than the arithmetic).
 _MATH = SimpleNamespace(
@@ -273,7 +273,7 @@ def _illinois_one(residual: Any, lo: float, hi: float, g0: float, g1: float, q: 
     """
     x0, x1 = math.log(lo), math.log(hi)
     previous = x0
-    limit = _POLE * max(abs(g0), abs(g1))
+    limit = POLE_FACTOR * max(abs(g0), abs(g1))
     for _ in range(60):
         x = x1 - g1 * (x1 - x0) / (g1 - g0)
         if not (math.isfinite(x) and min(x0, x1) < x < max(x0, x1)):

@@ -66,6 +66,24 @@ def test_the_shared_arctan_gives_the_phase_bounds_bit_for_bit():
         assert_array_equal(delay, phase_zero(x, 0.0, q["t_stab"]))
 
 
+def test_a_large_grids_phase_bound_is_the_formula_everywhere_to_the_bit():
+    # phase_zero skips the formula where theta leaves (0, pi/2) on large arrays; where it
+    # keeps it, the numbers are those of evaluating it over the whole array.
+    from motorloop.derivation import compiled
+
+    p, zmin = _problem(200, Specs(), seed=6)
+    q = {key: val[:, None] for key, val in _params(p, np.exp(zmin)).items()}
+    x = np.geomspace(1e-4, 30.0, 41)[None, :] * np.ones((200, 1))
+    x[0, 3] = np.nan  # a NaN crossover stays NaN
+    with np.errstate(all="ignore"):
+        theta = q["phi"] - np.pi / 2 + np.arctan(x) + x * q["t_pm"]
+        full = compiled.pi_cf_zero_at_phase(x, q["phi"], q["t_pm"], m=compiled.NUMPY)
+        want = np.where(theta <= 0.0, np.inf, np.where(theta >= np.pi / 2, 0.0, full))
+        got = phase_zero(x, q["phi"], q["t_pm"])
+    assert 0 < np.count_nonzero((theta > 0) & (theta < np.pi / 2)) < x.size  # both kinds
+    assert_array_equal(got, want)
+
+
 def test_the_candidates_are_evaluated_as_over_the_whole_array():
     p, zmin = _problem(40, Specs(), seed=4)
     q = _params(p, np.exp(zmin))
