@@ -20,7 +20,8 @@ import numpy as np
 
 from motorloop.errors import DataError, InfeasibleSpecsError, MotorloopError, ParameterError
 from motorloop.model import FirstOrderPlant
-from motorloop.optimize.closed_form import CLOSED_FORM, NLP, closed_form_optimum, covered
+from motorloop.optimize.closed_form import closed_form_optimum, covered
+from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP
 from motorloop.optimize.design import DesignOptions, encode_design
 from motorloop.optimize.encode import LOG_BOUND, Objective
 from motorloop.optimize.loop_margins import loop_figure_arrays, violation_masks

@@ -40,9 +40,9 @@ from motorloop.optimize.closed_form_curves import (
     log_gain,
     phase_zero,
 )
-from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP, POLE_FACTOR, best_one
+from motorloop.optimize.closed_form_one import POLE_FACTOR, best_one
 
-__all__ = ["ClosedFormArrays", "closed_form_optimum", "covered", "CLOSED_FORM", "NLP"]
+__all__ = ["ClosedFormArrays", "closed_form_optimum", "covered"]
 
 
 def _roots(points, q):  # noqa: ANN001, ANN202

@@ -1,6 +1,8 @@
 """The certified closed form of the max-k1 design against the NLP, and its fallbacks."""
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,17 +13,15 @@ from numpy.testing import assert_allclose
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize.batch import design_many
 from motorloop.optimize.certificate import certify
-from motorloop.optimize.closed_form import (
-    CLOSED_FORM,
-    NLP,
-    _params,
-    closed_form_optimum,
-    covered,
-)
+from motorloop.optimize.closed_form import _params, closed_form_optimum, covered
+from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP
 from motorloop.optimize.design import design_pi, encode_design
 from motorloop.optimize.solve import solve
 from motorloop.optimize.warmstart import closed_form_start, grid_starts, ranked_starts
 from motorloop.specs import Specs
+
+sys.path.insert(0, str(Path(__file__).parent))
+from design_strategies import plants, spec_sets  # noqa: E402
 
 
 def _nlp(enc):
@@ -34,21 +34,7 @@ def _closed(enc):
     return closed_form_optimum(enc.p[:, None], enc.lbx[1:])
 
 
-specs_st = st.builds(
-    Specs,
-    pm_deg=st.floats(30.0, 88.0),
-    hf_gain_db=st.floats(-25.0, 10.0),
-    hf_factor=st.floats(3.0, 30.0),
-    delay_s=st.floats(0.0, 0.05),
-    gm_db=st.floats(3.0, 30.0),
-    semantics=st.sampled_from(["lab", "robust"]),
-)
-plant_st = st.builds(
-    FirstOrderPlant,
-    k0=st.floats(0.1, 100.0),
-    a=st.floats(0.5, 200.0),
-    delay_s=st.one_of(st.just(0.0), st.floats(0.0, 0.01)),
-)
+specs_st, plant_st = spec_sets(), plants()
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])

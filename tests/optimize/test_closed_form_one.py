@@ -1,6 +1,8 @@
 """The one-design closed form in Python floats against the vectorised one and the NLP."""
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, event, given, settings
@@ -10,10 +12,10 @@ from numpy.testing import assert_allclose, assert_array_equal
 from motorloop.controller import PIController
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize import closed_form_one
-from motorloop.optimize.closed_form import CLOSED_FORM, _params, closed_form_optimum
+from motorloop.optimize.closed_form import _params, closed_form_optimum
 from motorloop.optimize.closed_form_curves import log_gain
+from motorloop.optimize.closed_form_one import CLOSED_FORM, one_problem, unit_grid
 from motorloop.optimize.closed_form_one import closed_form_one as solve_one
-from motorloop.optimize.closed_form_one import one_problem, unit_grid
 from motorloop.optimize.design import design_pi, encode_design
 from motorloop.optimize.loop_margins import LoopFigures, loop_figures
 from motorloop.optimize.scalar_figures import (
@@ -25,23 +27,12 @@ from motorloop.optimize.solve import solve
 from motorloop.optimize.warmstart import closed_form_start, grid_starts, ranked_starts
 from motorloop.specs import SPEC_NAMES, Specs
 
-specs_st = st.builds(
-    Specs,
-    pm_deg=st.floats(30.0, 88.0),
-    hf_gain_db=st.floats(-25.0, 10.0),
-    hf_factor=st.floats(3.0, 30.0),
-    delay_s=st.one_of(st.just(0.0), st.floats(1e-6, 0.05)),  # as the dead time below
-    gm_db=st.floats(3.0, 30.0),
-    semantics=st.sampled_from(["lab", "robust"]),
-)
+sys.path.insert(0, str(Path(__file__).parent))
+from design_strategies import plants, spec_sets  # noqa: E402
+
 # Delays from 1 us: below that (pi/tau past 1e170 rad/s) the array path's margins leave
 # the floats' range and refuse what the float path certifies; no motor loop has one.
-plant_st = st.builds(
-    FirstOrderPlant,
-    k0=st.floats(0.1, 100.0),
-    a=st.floats(0.5, 200.0),
-    delay_s=st.one_of(st.just(0.0), st.floats(1e-6, 0.01)),
-)
+specs_st, plant_st = spec_sets(min_delay_s=1e-6), plants(min_delay_s=1e-6)
 
 
 def _vectorised(enc):
