@@ -114,16 +114,17 @@ def _zero_where_needed(x, phi, t, at, theta):  # noqa: ANN001, ANN202
     import numpy as np
 
     keep = ~((theta <= 0.0) | (theta >= np.pi / 2))  # NaN kept: the formula decides it
-    shape = np.broadcast_shapes(np.shape(x), np.shape(phi), np.shape(t))
+    shape = theta.shape
     zeta = np.zeros(shape)
-    x_k = np.broadcast_to(x, shape)[keep]
-    at_k = np.broadcast_to(at, shape)[keep]
+
+    def kept(v):  # noqa: ANN001, ANN202 - a float broadcasts as it is
+        return v if np.ndim(v) == 0 else np.broadcast_to(v, shape)[keep]
+
+    x_k, at_k = kept(x), kept(at)
     m_k = SimpleNamespace(
         **{**vars(vector_math()), "atan": lambda v: at_k if v is x_k else np.arctan(v)}
     )
-    zeta[keep] = formulas().pi_cf_zero_at_phase(
-        x_k, np.broadcast_to(phi, shape)[keep], np.broadcast_to(t, shape)[keep], m=m_k
-    )
+    zeta[keep] = formulas().pi_cf_zero_at_phase(x_k, kept(phi), kept(t), m=m_k)
     return zeta
 
 
