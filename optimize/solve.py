@@ -104,12 +104,15 @@ def _run_with(solver: Any, enc: Encoded, start: tuple[float, float]) -> Solution
     worst = max(float(np.max(enc.lbg - g)), float(np.max(g - enc.ubg)))
     if not worst <= FEASIBILITY_TOL:
         return None
+    lam_g = np.asarray(out["lam_g"], dtype=float).ravel()
+    if not _complementary(g, lam_g, enc):
+        return None  # a "converged" point with a multiplier on a slack spec: not a KKT point
     return Solution(
         log_k1=float(x[0]),
         log_z=float(x[1]),
         objective=float(out["f"]),
         g=g,
-        lam_g=np.asarray(out["lam_g"], dtype=float).ravel(),
+        lam_g=lam_g,
         status=str(stats["return_status"]),
         iterations=int(stats["iter_count"]),
     )
@@ -137,3 +140,22 @@ def solve(
 def controller_of(enc: Encoded, sol: Solution) -> PIController:
     """Return the controller of a solution in physical units."""
     return PIController(k1=math.exp(sol.log_k1) * enc.k1_scale, z=math.exp(sol.log_z) * enc.z_scale)
+
+
+#: Largest |multiplier x slack| of a constraint at an accepted optimum (KKT
+#: complementarity), relative to the multipliers' size.
+COMPLEMENTARITY_TOL = 1e-6
+
+
+def _complementary(g: np.ndarray, lam_g: np.ndarray, enc: Encoded) -> bool:
+    """Whether no constraint away from its bound carries a multiplier (KKT complementarity).
+
+    SQP can stop with "Solve_Succeeded" where a spec is slack but its multiplier is not
+    zero: seen on plant (1, 1), PM 83 deg with safety 0.28, z at its lower bound, where
+    it stopped with PM 116.7 deg, below the optimum (PM binding at 106.3 deg). Such a
+    point is no optimum; the start is dropped and the next one tried.
+    """
+    finite = np.isfinite(enc.lbg)
+    slack = np.where(finite, g - np.where(finite, enc.lbg, 0.0), 0.0)
+    scale = max(1.0, float(np.max(np.abs(lam_g), initial=0.0)))
+    return bool(np.max(np.abs(lam_g * slack), initial=0.0) <= COMPLEMENTARITY_TOL * scale)

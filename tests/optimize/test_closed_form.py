@@ -197,3 +197,15 @@ def test_a_closed_form_design_whose_figures_miss_a_spec_goes_to_the_nlp(monkeypa
     monkeypatch.setattr(design, "violated", once)
     d = design_pi(FirstOrderPlant(2.5, 5.0))
     assert d.method == NLP and len(calls) >= 2
+
+
+def test_a_solve_that_stops_with_a_multiplier_on_a_slack_spec_is_no_optimum():
+    # Hypothesis found it: SQP from the ranked start stopped "Solve_Succeeded" with z at
+    # its bound and PM 116.7 deg (slack, yet its multiplier -5.6), below the optimum where
+    # PM binds at 83 x 1.28125 = 106.3 deg. KKT complementarity now refuses that point.
+    plant, specs = FirstOrderPlant(1.0, 1.0), Specs(pm_deg=83.0, hf_gain_db=0.0, hf_factor=3.0)
+    enc = encode_design([plant], specs, "ki", safety=0.28125, z_min_rad_s=0.375)
+    sol, cf = solve(enc, ranked_starts(enc)), _closed(enc)
+    assert sol is not None and cf.certified[0]
+    assert_allclose([sol.log_k1, sol.log_z], [cf.log_kappa[0], cf.log_zeta[0]], atol=1e-9)
+    assert sol.binding(enc)[0] == ("pm",)
