@@ -23,7 +23,16 @@ from motorloop.pid import PIDController
 from motorloop.specs import Semantics, Specs
 from motorloop.studio.locus import LoopLocus
 
-__all__ = ["DesignView", "PageMessage", "design_view", "loop_in_view", "page_values", "series"]
+__all__ = [
+    "DesignView",
+    "PageMessage",
+    "design_view",
+    "loop_in_view",
+    "page_values",
+    "series",
+    "step_marks",
+    "step_window_s",
+]
 
 #: Bode and Nyquist frequencies per decade span; enough for a smooth curve on screen.
 _POINTS = 400
@@ -118,7 +127,7 @@ class DesignView:
         small["nyquist"] = {"re": series(_clip(response.real)), "im": series(_clip(response.imag))}
         small["step"].update(
             t=series(step.time_s), y=series(step.output), u=series(step.control_v),
-            r=series(step.reference),
+            r=series(step.reference), marks=page_values(step_marks(step)),
         )  # fmt: skip
         small["locus"] = {
             "k1": series(locus.values),
@@ -213,6 +222,98 @@ def continuous_phase_deg(loop: Any, w_rad_s: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.angle(rational)) - w_rad_s * loop.delay_s)
 
 
+#: The step's window, s: at least this, at most that (a design slower than 5 s is shown cut).
+_SHORTEST_STEP_S, _LONGEST_STEP_S = 0.05, 5.0
+
+
+def step_window_s(crossover_rad_s: float, poles: np.ndarray) -> float:
+    """Return how long the designer's step runs, s: until the closed loop has settled.
+
+    Ten crossover periods (10/wc) show a fast loop's transient; a slow closed-loop
+    pole (a PI's zero well below the crossover leaves one near it) settles to 2 % in
+    ln(50)/sigma, so the window runs 1.5 times that past the step. An unstable loop
+    keeps 10/wc. Clipped to [0.05, 5] s.
+
+    Examples
+    --------
+    >>> step_window_s(55.0, np.array([-55.0, -40.0]))  # 10/wc: the poles settle sooner
+    0.18181818181818182
+    >>> round(step_window_s(60.0, np.array([-110.0, -3.3])), 3)  # the slow pole's 1.5 ln(50)/3.3
+    1.778
+    """
+    window = 10.0 / crossover_rad_s
+    sigma = -np.real(np.asarray(poles, dtype=complex))
+    if sigma.size and np.all(sigma > 0):
+        window = max(window, 1.5 * math.log(50.0) / float(sigma.min()))
+    return float(np.clip(window, _SHORTEST_STEP_S, _LONGEST_STEP_S))
+
+
+def step_marks(step: Any) -> dict[str, float]:
+    """Return where the step's characteristics are drawn (sisotool's characteristics).
+
+    On r -> y: the peak (its time and y, the overshoot's point), the 10 % and 90 %
+    crossings that bound the rise time, the settling time and the settling band around
+    the final value; on r -> u: u's peak (its time and value). Times from the step, s;
+    a characteristic the step does not have (no overshoot) is nan.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from verify.metrics import step_metrics
+    >>> t = np.linspace(0.0, 5.0, 5001)
+    >>> y, u = 1.0 - np.exp(-t), 2.0 * np.exp(-t)
+    >>> run = SimpleNamespace(time_s=t, output=y, control_v=u,
+    ...                       metrics=step_metrics(t, y, control=u, final_value=1.0))
+    >>> marks = step_marks(run)
+    >>> round(marks["t90_s"] - marks["t10_s"], 3), marks["u_peak_time_s"], marks["u_peak_v"]
+    (2.197, 0.0, 2.0)
+    """
+    t, y = np.asarray(step.time_s, dtype=float), np.asarray(step.output, dtype=float)
+    u, m = np.asarray(step.control_v, dtype=float), step.metrics
+    y0, yf = float(y[0]), float(m.final_value)
+    peak_s = float(m.peak_time_s)
+    k = int(np.argmax(np.abs(u)))
+    band = m.settling_band * abs(yf - y0)
+    return {
+        "t10_s": _first_crossing_s(t, y, y0 + 0.1 * (yf - y0)),
+        "t90_s": _first_crossing_s(t, y, y0 + 0.9 * (yf - y0)),
+        "y10": y0 + 0.1 * (yf - y0),
+        "y90": y0 + 0.9 * (yf - y0),
+        "peak_time_s": peak_s,
+        # The overshoot's own point: the peak that overshoot_percent measures (its samples' max).
+        "peak_y": y0 + (1.0 + float(m.overshoot_percent) / 100.0) * (yf - y0)
+        if math.isfinite(peak_s)
+        else math.nan,
+        "settling_time_s": float(m.settling_time_s),
+        "final": yf,
+        "band_lo": yf - band,
+        "band_hi": yf + band,
+        "u_peak_time_s": float(t[k]),
+        "u_peak_v": float(u[k]),
+    }
+
+
+def _first_crossing_s(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """Return when y first reaches ``level`` from its start, interpolated (nan: never)."""
+    rising = level >= y[0]
+    hit = np.flatnonzero(y >= level if rising else y <= level)
+    if hit.size == 0:
+        return math.nan
+    i = int(hit[0])
+    if i == 0:
+        return float(t[0])
+    frac = (level - y[i - 1]) / (y[i] - y[i - 1])
+    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+
+
+def _settled(step: Any, band: float = 0.02) -> bool:
+    """Whether the step's last third stays within ``band`` of its reference."""
+    y, r = np.asarray(step.output, dtype=float), np.asarray(step.reference, dtype=float)
+    tail = slice(2 * y.size // 3, None)
+    height = float(np.max(np.abs(r))) or 1.0
+    return bool(np.all(np.abs(y[tail] - r[tail]) <= band * height))
+
+
 def _clip(x: np.ndarray, limit: float = 1e3) -> np.ndarray:
     """Keep the Nyquist curve drawable: the integrator sends it to infinity at w -> 0."""
     return np.clip(x, -limit, limit)
@@ -286,19 +387,28 @@ def design_view(
     w = np.geomspace(plant.a / 100.0, plant.a * 1000.0, _POINTS)
     response = loop.response(w)
     wc = found.gain_crossover_rad_s if math.isfinite(found.gain_crossover_rad_s) else plant.a
-    options = SimulationOptions(
-        duration_s=float(np.clip(10.0 / wc, 0.05, 5.0)),
-        sample_time_s=1e-3,
-        delay_s=extra_s,
-        saturation_v=voltage_limit_v,
-    )
+    poles = closed_loop_poles(loop.with_delay(0.0))
     reference = Reference.step(reference_rad_s)
+
+    def run(duration_s: float) -> Any:
+        options = SimulationOptions(
+            duration_s=duration_s, sample_time_s=1e-3, delay_s=extra_s, saturation_v=voltage_limit_v
+        )
+        if pi is not None:
+            return simulate(plant, pi, options, reference=reference)
+        return simulate_loop(design, options, reference=reference)
+
+    window_s = step_window_s(wc, poles)
+    step = run(window_s)
+    for _ in range(3):  # the delay or the saturation slowed it: a longer window, up to 5 s
+        if _settled(step) or window_s >= _LONGEST_STEP_S:
+            break
+        window_s = min(2.0 * window_s, _LONGEST_STEP_S)
+        step = run(window_s)
     checks: tuple[Any, ...]
     if pi is not None:
-        step = simulate(plant, pi, options, reference=reference)
         checks = verify_design(plant, pi, specs, examples=0, grid_points=2).checks
     else:
-        step = simulate_loop(design, options, reference=reference)
         checks = verify_loop(design, specs, grid_points=2).checks
     # The locus of the loop as it runs (its dead time and implementation delay), in k1.
     locus = loop_locus(rational_loop(design), controller.ki)  # k1 = ki, the PI's or the PID's
@@ -313,6 +423,6 @@ def design_view(
         barrier_rad_s=specs.hf_factor * plant.a,
         step=step,
         locus=locus,
-        poles=closed_loop_poles(loop.with_delay(0.0)),
+        poles=poles,
         checks=checks,
     )

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +108,28 @@ class SampleBuffer:
         """Return the rows with t0 <= t <= t1 (device time)."""
         with self._lock:
             return [r for r in self._rows if t0_s <= r.t <= t1_s]
+
+    def redraw_y_sim(self, seq: int, y_sim: Sequence[float]) -> None:
+        """Replace y_sim of the rows from ``seq`` on with ``y_sim`` (one value per row).
+
+        A new model's y_sim over what the scope holds (Identify): a tab that opens later
+        is replayed the capture with it. Rows dropped since ``seq`` are skipped.
+
+        Examples
+        --------
+        >>> buf = SampleBuffer()
+        >>> for k in range(3):
+        ...     buf.append(ScopeRow(k * 1e-3, 1.0, 2.0, float("nan"), 1.0, 0.0, 0.0, k))
+        >>> buf.redraw_y_sim(1, [5.0, 6.0])
+        >>> [r.y_sim for r in buf.since(0)[1]][1:]
+        [5.0, 6.0]
+        """
+        with self._lock:
+            start = seq - self._first_seq
+            for k, value in enumerate(y_sim):
+                i = start + k
+                if 0 <= i < len(self._rows):
+                    self._rows[i] = replace(self._rows[i], y_sim=value)
 
     def clear(self) -> None:
         """Forget every row (the sequence number keeps counting)."""

@@ -382,8 +382,9 @@ class StudioState:
         self.model, self.model_source, self.model_ci95 = model, source, ci95
         self.runner.set_model(model)
         buffer = self.runner.buffer
-        _, rows = buffer.since(buffer.seq - REPLAY_SAMPLES)
+        newest, rows = buffer.since(buffer.seq - REPLAY_SAMPLES)
         y_sim = resimulate(model, rows, self.runner.period_s)
+        buffer.redraw_y_sim(newest - len(rows), y_sim)  # a tab opened later replays it
         redrawn = {"type": "y_sim", "t": series([r.t for r in rows]), "y_sim": series(y_sim)}
         return [
             ("all", {"type": "model", "source": source, **self._model_message()}),

@@ -1147,3 +1147,110 @@ def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio
     page.mouse.dblclick(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
     page.wait_for_function("!document.getElementById('locus')._zoom")
     assert_allclose(page.evaluate("document.getElementById('locus')._view.limits"), before)
+
+
+def test_a_bench_opened_after_identify_replays_the_capture_with_the_models_y_sim(
+    browser, page, fresh_studio
+):
+    # No model while the step runs: its y_sim is blank until Identify draws the fit.
+    _step_done(page, fresh_studio)
+    page.click("#identify-step")
+    page.wait_for_function("window.studio.ySimRedrawn > 0")
+    sent = page.evaluate("window.studio.last.y_sim")
+    capture = page.evaluate("window.studio.last.step_capture")
+    # The student goes to the designer and back: a new page, replayed by the server.
+    page.goto(fresh_studio.url("designer"))
+    page.goto(fresh_studio.url("bench"))
+    page.wait_for_function("window.studio && window.studio.stats.frames > 3")
+    t, y, y_sim = (
+        np.array(v, dtype=float)
+        for v in page.evaluate("window.studio.plots.scope.data.slice(0, 3)")
+    )
+    on = (t >= capture["step_s"]) & (t <= capture["step_s"] + 0.3)
+    assert on.sum() > 100 and np.isfinite(y_sim[on]).all()
+    assert_allclose(y_sim[on], np.interp(t[on], sent["t"], sent["y_sim"]), atol=1e-9)
+    rms = np.sqrt(np.mean((y_sim[on] - y[on]) ** 2))
+    assert rms < 0.05 * (capture["final_rad_s"] - capture["initial_rad_s"])
+
+
+def _design(page, k1, z, kind="pi", kd=None):
+    """Type a design into the designer and wait for the view of it."""
+    views = page.evaluate("window.studio.stats.views")
+    if kind == "pid":
+        page.select_option("#kind", "pid")
+        page.fill("#kd-num", str(kd))
+    page.fill("#k1-num", str(k1))
+    page.fill("#z-num", str(z))
+    page.dispatch_event("#z-num", "change")
+    page.wait_for_function(
+        f"window.studio.stats.views > {views} && window.studio.view.controller.z === {z}"
+        f" && window.studio.view.controller.k1 === {k1}"
+        + (f" && window.studio.view.controller.kd === {kd}" if kind == "pid" else "")
+    )
+    return page.evaluate("window.studio.view")
+
+
+def test_the_r_to_y_and_r_to_u_steps_are_linked_and_mark_their_characteristics(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    view = _design(page, 10.0, 100.0)  # z above a: the loop overshoots
+    s = view["step"]
+    t, y, u = (np.array(s[k], dtype=float) for k in ("t", "y", "u"))
+    marks, metrics = s["marks"], s["metrics"]
+    # Two plots, r -> y and r -> u, each the engine's step.
+    assert_allclose(page.evaluate("window.studio.plots.stepPlot.data[1]"), y, rtol=1e-12)
+    assert_allclose(page.evaluate("window.studio.plots.stepUPlot.data[1]"), u, rtol=1e-12)
+    # The marks against their definitions: the peak is y's maximum and its overshoot,
+    # the 10 % and 90 % crossings bound the rise time, u's peak is max |u|.
+    assert metrics["overshoot_percent"] > 1.0, (view["controller"], view["plant"], metrics)
+    assert_allclose(marks["peak_y"], y.max(), rtol=1e-9)
+    y0, yf = y[0], metrics["final_value"]
+    overshoot = 100 * (marks["peak_y"] - yf) / (yf - y0)
+    assert_allclose(overshoot, metrics["overshoot_percent"], rtol=1e-2)
+    first90 = t[np.argmax(y >= y0 + 0.9 * (yf - y0))]
+    assert first90 - 1e-3 <= marks["t90_s"] <= first90
+    assert_allclose(marks["t90_s"] - marks["t10_s"], metrics["rise_time_s"], rtol=1e-9)
+    assert_allclose(abs(marks["u_peak_v"]), np.abs(u).max(), rtol=1e-12)
+    after = t >= metrics["settling_time_s"]
+    assert np.all(np.abs(y[after] - yf) <= marks["band_hi"] - yf + 1e-9)
+    assert not np.all(np.abs(y - yf) <= marks["band_hi"] - yf)  # before it, y was outside
+    # Linked time axes: the wheel over r -> y zooms r -> u too; a drag on r -> u moves r -> y.
+    scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
+    full = page.evaluate(scale.format("stepPlot"))
+    page.locator("#step-u").scroll_into_view_if_needed()
+    box = page.locator("#step .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.3 * box["width"], box["y"] + 0.5 * box["height"])
+    page.mouse.wheel(0, -120)
+    page.wait_for_function(f"window.studio.plots.stepUPlot.scales.x.max < {full[1]}")
+    linked = page.evaluate(scale.format("stepPlot"))
+    assert_allclose(page.evaluate(scale.format("stepUPlot")), linked)
+    low = page.locator("#step-u .u-over").bounding_box()
+    page.mouse.move(low["x"] + 0.2 * low["width"], low["y"] + 0.5 * low["height"])
+    page.mouse.down()
+    page.mouse.move(low["x"] + 0.4 * low["width"], low["y"] + 0.5 * low["height"], steps=5)
+    page.mouse.up()
+    dragged = page.evaluate(scale.format("stepUPlot"))
+    page.wait_for_function(f"window.studio.plots.stepPlot.scales.x.max === {dragged[1]}")
+    assert_allclose(page.evaluate(scale.format("stepPlot")), dragged)
+
+
+@pytest.mark.parametrize("kind", ["pi", "pid"])
+def test_at_800x600_the_designers_step_runs_until_a_slow_loop_has_settled(browser, studio, kind):
+    context = browser.new_context(viewport={"width": 800, "height": 600}, bypass_csp=True)
+    page = context.new_page()
+    page.set_default_timeout(WAIT_MS)
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    # z well below the crossover: a slow closed-loop pole near z, a long tail (10/wc ends in it).
+    view = _design(page, 0.5, 5.0, kind, kd=0.001 if kind == "pid" else None)
+    s = view["step"]
+    t, y, r = (np.array(s[k], dtype=float) for k in ("t", "y", "r"))
+    wc = view["margins"]["gain_crossover_rad_s"]
+    assert t[-1] > 3 * (10.0 / wc)  # longer than the old window
+    tail = t >= s["metrics"]["settling_time_s"]
+    # Settled for good within the window: y holds within 2 % of r from the settling time on.
+    assert tail.sum() > 0.2 * t.size
+    assert np.all(np.abs(y[tail] - r[tail]) <= 0.021 * r.max())
+    shown = page.evaluate("window.studio.plots.stepPlot.data[0]")
+    assert shown[-1] == t[-1]
+    context.close()

@@ -148,16 +148,68 @@ const phasePlot = chart($("bode-phase"), {
       fillTo: () => { const pm = pmMarker(); return pm ? pm.line : -180; } }],
   hooks: { draw: [(u) => markers(u, "phase")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [-180, -180], [null, null]]);
+// The step's characteristics, as sisotool marks them (the server's step.marks): on
+// r -> y the peak (overshoot), the 10 % and 90 % crossings (rise time) and the settling
+// time with its band; on r -> u the peak of u.
+function stepMarks(u, key) {
+  const mk = view && view.step.marks, mt = view && view.step.metrics;
+  if (!mk) return;
+  const g = u.ctx, dpr = devicePixelRatio, top = u.bbox.top, bottom = top + u.bbox.height;
+  const vline = (t, color, label, row) => {
+    if (t === null || t < u.scales.x.min || t > u.scales.x.max) return;
+    const x = u.valToPos(t, "x", true);
+    g.strokeStyle = g.fillStyle = color; g.setLineDash([4, 3]); g.lineWidth = 1.2 * dpr;
+    g.beginPath(); g.moveTo(x, top); g.lineTo(x, bottom); g.stroke();
+    g.fillText(label, x + 4 * dpr, top + row * 13 * dpr);
+  };
+  const dot = (t, v, color, label) => {
+    if (t === null || v === null || t < u.scales.x.min || t > u.scales.x.max) return;
+    const x = u.valToPos(t, "x", true), y = u.valToPos(v, "y", true);
+    g.setLineDash([]); g.fillStyle = color;
+    g.beginPath(); g.arc(x, y, 4 * dpr, 0, 2 * Math.PI); g.fill();
+    g.fillText(label, x + 6 * dpr, y - 6 * dpr);
+  };
+  g.save();
+  g.font = `${11 * dpr}px system-ui`; g.textAlign = "left"; g.textBaseline = "alphabetic";
+  if (key === "y") {
+    vline(mk.t10_s, "#667085", "10 %", 1);
+    vline(mk.t90_s, "#667085", `90 % (rise ${signed(1e3 * mt.rise_time_s, 3)} ms)`, 2);
+    vline(mk.settling_time_s, "#067647", `settled ${signed(1e3 * mk.settling_time_s, 3)} ms`, 3);
+    dot(mk.peak_time_s, mk.peak_y, "#b42318", `peak: overshoot ${signed(mt.overshoot_percent, 3)} %`);
+  } else {
+    dot(mk.u_peak_time_s, mk.u_peak_v, "#b42318", `u peak ${signed(mk.u_peak_v, 4)} V`);
+  }
+  g.restore();
+}
+// r -> y and r -> u: one time axis (the cursor and the wheel's zoom move both).
+const stepX = () => ({ x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] } });  // one each: uPlot keeps state in it
+const stepCursor = { sync: { key: "step" } };
+// A drag's zoom on either moves the other's time axis too (the wheel's zooms both: zoomable).
+let linking = false;
+function linkX(u, key) {
+  if (key !== "x" || linking || !window.studio.plots) return;
+  const { stepPlot: a, stepUPlot: b } = window.studio.plots, other = u === a ? b : a;
+  if (other.scales.x.min === u.scales.x.min && other.scales.x.max === u.scales.x.max) return;
+  linking = true;
+  other.setScale("x", { min: u.scales.x.min, max: u.scales.x.max });
+  linking = false;
+}
 const stepPlot = chart($("step"), {
-  height: 220,
-  scales: { x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] }, v: { auto: true } },
-  axes: [{}, { label: "rad/s" }, { scale: "v", side: 1, label: "u (V)", grid: { show: false } }],
+  height: 190, scales: stepX(), cursor: { ...stepCursor }, axes: [{}, { label: "y (rad/s)", size: 56 }],
   series: [{ label: "t (s)" }, { label: "y", stroke: "#1f5eff", width: 2 },
-    { label: "r", stroke: "#98a2b3", dash: [4, 4] }, { label: "u", stroke: "#f79009", scale: "v" }],
-}, [[0, 1], [0, 0], [0, 0], [0, 0]]);
-window.studio.plots = { magPlot, phasePlot, stepPlot };
+    { label: "r", stroke: "#98a2b3", dash: [4, 4] },
+    { label: "band −2 %", stroke: "#067647", width: 1, dash: [2, 3] },
+    { label: "band +2 %", stroke: "#067647", width: 1, dash: [2, 3] }],
+  hooks: { draw: [(u) => stepMarks(u, "y")], setScale: [linkX] },
+}, [[0, 1], [0, 0], [0, 0], [null, null], [null, null]]);
+const stepUPlot = chart($("step-u"), {
+  height: 130, scales: stepX(), cursor: { ...stepCursor }, axes: [{ label: "t (s)" }, { label: "u (V)", size: 56 }],
+  series: [{ label: "t (s)" }, { label: "u", stroke: "#f79009", width: 2 }],
+  hooks: { draw: [(u) => stepMarks(u, "u")], setScale: [linkX] },
+}, [[0, 1], [0, 0]]);
+window.studio.plots = { magPlot, phasePlot, stepPlot, stepUPlot };
 zoomable([magPlot, phasePlot]);
-zoomable([stepPlot]);
+zoomable([stepPlot, stepUPlot]);
 
 // sisotool's handles. On the magnitude plot, the PI's zero (the ring on the curve at
 // w = z): dragged along the frequency axis, z follows the pointer; anywhere else, the
@@ -345,7 +397,7 @@ function showMissing(text) {
   for (const id of ["pm", "gm", "wc", "dm", "stable"]) setText($(id), "–");
   fillRows($("checks").tBodies[0], []);
   showMetrics($("metrics"), null);
-  for (const plot of [magPlot, phasePlot, stepPlot]) plot.setData(plot.data.map(() => []));
+  for (const plot of [magPlot, phasePlot, stepPlot, stepUPlot]) plot.setData(plot.data.map(() => []));
   for (const id of ["nyquist", "locus"]) xyPlot($(id), [], { limits: [-1, 1, -1, 1] });
 }
 function showModelEntry(model) {
@@ -415,8 +467,10 @@ function showView(message) {
   magPlot.setData([b.w, b.mag_db, barrier, b.w.map(() => 0), same ? pinned.mag_db : b.w.map(() => null),
     b.w.map(() => gmBound)]);
   phasePlot.setData([b.w, b.phase_deg, b.w.map(() => -180), b.w.map(() => pmAt)]);
-  stepPlot.setData([s.t, s.y, s.r, s.u]);
-  for (const plot of [magPlot, phasePlot, stepPlot]) keepZoom(plot);
+  const mk = s.marks;
+  stepPlot.setData([s.t, s.y, s.r, s.t.map(() => mk.band_lo), s.t.map(() => mk.band_hi)]);
+  stepUPlot.setData([s.t, s.u]);
+  for (const plot of [magPlot, phasePlot, stepPlot, stepUPlot]) keepZoom(plot);
   xyPlot($("nyquist"), [
     UNIT_CIRCLE,
     { x: message.nyquist.re, y: message.nyquist.im, color: "#1f5eff", width: 2 },
