@@ -259,7 +259,7 @@ def step_marks(step: Any) -> dict[str, float]:
     Examples
     --------
     >>> from types import SimpleNamespace
-    >>> from verify.metrics import step_metrics
+    >>> from motorloop.verify.metrics import step_metrics
     >>> t = np.linspace(0.0, 5.0, 5001)
     >>> y, u = 1.0 - np.exp(-t), 2.0 * np.exp(-t)
     >>> run = SimpleNamespace(time_s=t, output=y, control_v=u,

@@ -1254,3 +1254,55 @@ def test_at_800x600_the_designers_step_runs_until_a_slow_loop_has_settled(browse
     shown = page.evaluate("window.studio.plots.stepPlot.data[0]")
     assert shown[-1] == t[-1]
     context.close()
+
+
+def test_the_scope_has_level_cursors_beside_the_time_cursors_draggable_cleared_on_a_run(
+    page, studio
+):
+    _step_done(page, studio)
+    page.click("#pause")  # the screen holds still while the cursors are set and dragged
+    box = page.locator("#scope .u-over").bounding_box()
+    at = lambda fx, fy: (box["x"] + fx * box["width"], box["y"] + fy * box["height"])  # noqa: E731
+    # Two level cursors: their values are the y axis at the pixels clicked, Δy their difference.
+    page.select_option("#cursor-kind", "level")
+    page.mouse.click(*at(0.5, 0.3))
+    page.keyboard.down("Shift")
+    page.mouse.click(*at(0.5, 0.7))
+    page.keyboard.up("Shift")
+    level = "window.studio.plots.scope.posToVal({0}, 'y')"
+    want = [page.evaluate(level.format(f * box["height"])) for f in (0.3, 0.7)]
+    pixel = abs(page.evaluate(level.format(0)) - page.evaluate(level.format(1)))  # offsetY is whole
+    assert_allclose(page.evaluate("window.studio.levels"), want, atol=pixel)
+    assert want[0] > want[1]  # the upper line is the higher level
+    dlvl = float(page.inner_text("#dlvl").replace("\u2212", "-"))
+    levels = page.evaluate("window.studio.levels")
+    assert_allclose(dlvl, levels[1] - levels[0], rtol=1e-3)
+    assert page.inner_text("#cur-a") == "–"  # no time cursor was set
+    # Drag level 1 down: it follows the pointer; no new cursor is placed where it ends.
+    page.mouse.move(*at(0.5, 0.3))
+    page.mouse.down()
+    page.mouse.move(*at(0.5, 0.5), steps=5)
+    page.mouse.up()
+    dragged = page.evaluate("window.studio.levels")
+    assert_allclose(dragged[0], page.evaluate(level.format(0.5 * box["height"])), atol=pixel)
+    assert dragged[1] == levels[1]
+    # A time cursor is dragged the same way, snapped to a sample.
+    page.select_option("#cursor-kind", "time")
+    page.mouse.click(*at(0.2, 0.9))
+    first = page.evaluate("window.studio.cursors[0]")
+    page.mouse.move(*at(0.2, 0.9))
+    page.mouse.down()
+    page.mouse.move(*at(0.6, 0.9), steps=5)
+    page.mouse.up()
+    moved = page.evaluate("window.studio.cursors")
+    t = page.evaluate(f"window.studio.plots.scope.posToVal({0.6 * box['width']}, 'x')")
+    assert moved[0] > first and abs(moved[0] - t) <= 2e-3 and moved[1] is None
+    # A new run: every cursor and readout of the last one goes.
+    page.click("#pause")
+    page.fill("#duration", "60")
+    page.click("#run")
+    page.wait_for_function("document.getElementById('lvl-1').textContent === '–'")
+    assert page.evaluate("window.studio.levels") == [None, None]
+    assert page.evaluate("window.studio.cursors") == [None, None]
+    for readout in ("#lvl-2", "#dlvl", "#cur-a", "#dt"):
+        assert page.inner_text(readout) == "–"

@@ -5,7 +5,7 @@ navLinks();
 $("save-model").href = "/model.json";
 const KEEP = 60000; // samples kept for the display (60 s at 1 kHz); the server keeps the log
 const data = { t: [], y: [], y_sim: [], r: [], u: [], u_sim: [] };
-let triggerS = null, paused = false, dirty = false, shown = [0, 1], cursors = [null, null];
+let triggerS = null, paused = false, dirty = false, shown = [0, 1], cursors = [null, null], levels = [null, null];
 let capture = null, plant = null, design = null;
 
 // When the scope was painted (performance.now(), the last 4000): the bench counts painted
@@ -26,9 +26,14 @@ function scopeMarks(u) {
     g.beginPath(); g.moveTo(x, u.bbox.top); g.lineTo(x, u.bbox.top + u.bbox.height); g.stroke();
     g.font = `${11 * devicePixelRatio}px system-ui`; g.fillText(label, x + 4, u.bbox.top + 12 * devicePixelRatio);
   }
-  if (capture && capture.level63_rad_s !== null) {
-    const y = u.valToPos(capture.level63_rad_s, "y", true);
-    g.strokeStyle = "#067647"; g.beginPath(); g.moveTo(u.bbox.left, y); g.lineTo(u.bbox.left + u.bbox.width, y); g.stroke();
+  const hmarks = [[levels[0], "#7a5af8", "1"], [levels[1], "#7a5af8", "2"]];
+  if (capture && capture.level63_rad_s !== null) hmarks.push([capture.level63_rad_s, "#067647", ""]);
+  for (const [v, color, label] of hmarks) {
+    if (v === null || v < u.scales.y.min || v > u.scales.y.max) continue;
+    const y = u.valToPos(v, "y", true);
+    g.strokeStyle = g.fillStyle = color; g.setLineDash([4, 3]); g.lineWidth = 1.2;
+    g.beginPath(); g.moveTo(u.bbox.left, y); g.lineTo(u.bbox.left + u.bbox.width, y); g.stroke();
+    if (label) g.fillText(label, u.bbox.left + 4 * devicePixelRatio, y - 4 * devicePixelRatio);
   }
   g.restore();
 }
@@ -43,6 +48,8 @@ const scope = chart($("scope"), {
     { label: "r", stroke: "#98a2b3", dash: [3, 3] },
     { label: "u", stroke: "#f79009", scale: "v", width: 1.2 },
     { label: "u_sim", stroke: "#7a5af8", scale: "v", dash: [2, 2], show: false }],
+  // No drag-to-zoom: the window is the time base's, and a drag moves a cursor.
+  cursor: { drag: { x: false, y: false } },
   hooks: { draw: [scopeMarks] },
 }, [[0, 1], [0, 0], [0, 0], [null, null], [0, 0], [0, 0]]);
 const modelPlot = chart($("model-run"), {
@@ -170,8 +177,9 @@ const api = connect("bench", {
   },
   started(m) {
     // A new run: the cursors and the readouts of the last one go.
-    capture = null; cursors = [null, null];
-    for (const id of ["cur-a", "cur-b", "dt", "dy", "t63"]) $(id).textContent = "–";
+    capture = null; cursors = [null, null]; levels = [null, null];
+    window.studio.cursors = cursors.slice(); window.studio.levels = levels.slice();
+    for (const id of ["cur-a", "cur-b", "dt", "dy", "t63", "lvl-1", "lvl-2", "dlvl"]) $(id).textContent = "–";
     status(`${m.kind} running (${fmt(m.duration_s, 3)} s)…`);
   },
   stopped() { status("stopped: 0 V"); },
@@ -242,21 +250,56 @@ $("export").addEventListener("click", async () => {
   link.click();
   status(`exported ${text.split("\n").length - 2} samples (${fmt(t1 - t0)} s)`);
 });
-scope.over.addEventListener("click", (e) => {
-  const t = scope.posToVal(e.offsetX, "x");
-  const i = Math.min(lowerBound(data.t, t), data.t.length - 1);
-  cursors[e.shiftKey ? 1 : 0] = data.t[i];
+// The scope's measurement tools, as a Simulink scope's: two time cursors (A, B: y at
+// each, Δt, Δy, the time from the trigger) and two level cursors (1, 2: Δy between
+// them). A click sets one (shift: the second), a drag moves the one grabbed.
+const GRAB_PX = 6;
+function showCursors() {
   window.studio.cursors = cursors.slice();
-  const val = (c) => data.y[lowerBound(data.t, c)];
+  window.studio.levels = levels.slice();
+  const val = (c) => data.y[Math.min(lowerBound(data.t, c), data.t.length - 1)];
   // As a scope measures: the time from the trigger (the step), when there is one on screen.
   const fromTrigger = (c) => (triggerS !== null && $("trigger").checked
     ? ` (t − trigger ${signed(1000 * (c - triggerS), 4)} ms)` : "");
   const read = (c) => (c === null ? "–" : `${fmt(c)} s${fromTrigger(c)}, ${fmt(val(c))} rad/s`);
-  $("cur-a").textContent = read(cursors[0]);
-  $("cur-b").textContent = read(cursors[1]);
-  if (cursors[0] !== null && cursors[1] !== null) {
-    $("dt").textContent = fmt(cursors[1] - cursors[0]);
-    $("dy").textContent = fmt(val(cursors[1]) - val(cursors[0]));
-  }
+  setText($("cur-a"), read(cursors[0]));
+  setText($("cur-b"), read(cursors[1]));
+  const both = cursors[0] !== null && cursors[1] !== null;
+  setText($("dt"), both ? fmt(cursors[1] - cursors[0]) : "–");
+  setText($("dy"), both ? signed(val(cursors[1]) - val(cursors[0])) : "–");
+  setText($("lvl-1"), levels[0] === null ? "–" : signed(levels[0]));
+  setText($("lvl-2"), levels[1] === null ? "–" : signed(levels[1]));
+  setText($("dlvl"), levels[0] !== null && levels[1] !== null ? signed(levels[1] - levels[0]) : "–");
   dirty = true;
+}
+// Where the pointer is, as a cursor's value: a time snapped to a sample, or a level.
+const cursorTime = (px) => data.t[Math.min(lowerBound(data.t, scope.posToVal(px, "x")), data.t.length - 1)];
+const cursorLevel = (py) => scope.posToVal(py, "y");
+function grabbed(e) {  // the cursor line under the pointer, if any
+  for (let i = 0; i < 2; i++) {
+    if (cursors[i] !== null && Math.abs(scope.valToPos(cursors[i], "x") - e.offsetX) <= GRAB_PX) return ["time", i];
+    if (levels[i] !== null && Math.abs(scope.valToPos(levels[i], "y") - e.offsetY) <= GRAB_PX) return ["level", i];
+  }
+  return null;
+}
+let dragging = null;
+scope.over.addEventListener("mousedown", (e) => {
+  const hit = grabbed(e);
+  dragging = hit && { kind: hit[0], i: hit[1], moved: false };
+});
+scope.over.addEventListener("mousemove", (e) => {
+  if (!dragging || !(e.buttons & 1) || !data.t.length) return;
+  dragging.moved = true;
+  if (dragging.kind === "time") cursors[dragging.i] = cursorTime(e.offsetX);
+  else levels[dragging.i] = cursorLevel(e.offsetY);
+  showCursors();
+});
+scope.over.addEventListener("click", (e) => {
+  const wasDrag = dragging && dragging.moved;
+  dragging = null;
+  if (wasDrag || !data.t.length) return;  // a drag ended: no new cursor
+  const i = e.shiftKey ? 1 : 0;
+  if ($("cursor-kind").value === "level") levels[i] = cursorLevel(e.offsetY);
+  else cursors[i] = cursorTime(e.offsetX);
+  showCursors();
 });
