@@ -9,6 +9,9 @@ from the input event to the next animation frame after the engine's answer is dr
   (target <= 50 ms). Baseline: the engine's own ``design_view`` time, p95, here.
 - ``studio.pid_slider_p95_ms``: the same with the PID selected (kd, tf typed): the z
   slider and the kd field, 30 changes each (target <= 50 ms). Baseline: the PI's p95.
+- ``studio.release_locus_p95_ms``: the z slider let go, 20 times, to the root locus'
+  curve painted (a moving knob keeps the curve it had; the settled design's follows in
+  a message of its own); the note has the settled view's paint too.
 - ``studio.drag_p95_ms``: a drag on the Bode magnitude plot, 60 mouse moves (target
   <= 50 ms). Baseline: the slider's p95.
 - ``studio.scope_frames_per_s``: frames the bench tab *painted* (its scope's draw hook),
@@ -47,6 +50,24 @@ _MOVE_JS = """async ([id, value, event = 'input']) => {
   }
   await new Promise(requestAnimationFrame);
   return performance.now() - t0;
+}"""
+
+#: A slider let go (its last "input", then "change"): to the settled view painted, then to
+#: its root locus' curve painted (the curve follows a settled view in its own message).
+_RELEASE_JS = """async ([id, value]) => {
+  const curves = window.studio.stats.curves || 0;
+  const t0 = performance.now();
+  const s = document.getElementById(id);
+  s.value = String(value);
+  s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change'));
+  while (!(window.studio.view && window.studio.view.id === window.studio.pending)) {
+    await new Promise(requestAnimationFrame);
+  }
+  await new Promise(requestAnimationFrame);
+  const shown = performance.now() - t0;
+  while (!((window.studio.stats.curves || 0) > curves)) await new Promise(requestAnimationFrame);
+  await new Promise(requestAnimationFrame);
+  return [shown, performance.now() - t0];
 }"""
 
 #: A drag on the magnitude plot: mouse down once, then moves with the button held.
@@ -157,6 +178,7 @@ def _browser_figures(url: str, proc: subprocess.Popen) -> list[Figure]:
         figures.append(Figure("studio.slider_p95_ms", slider_p95, "ms", _engine_p95_ms(), 0.0,
                               f"target <= 50 ms, input to paint; {note}"))  # fmt: skip
         figures.append(_pid_sliders(designer, slider_p95))
+        figures.append(_release(designer, slider_p95))
         path = [(0.4 + 0.3 * np.sin(k / 9), 0.5 + 0.2 * np.cos(k / 7)) for k in range(MOVES)]
         drags = [designer.evaluate(_DRAG_JS, [float(x), float(y)]) for x, y in path]
         figures.append(Figure("studio.drag_p95_ms", _p95(drags), "ms", slider_p95,
@@ -219,6 +241,21 @@ def _pid_sliders(designer: object, pi_p95: float) -> Figure:
     )
     return Figure("studio.pid_slider_p95_ms", p95, "ms", pi_p95, pi_p95 / p95,
                   f"target <= 50 ms, PID selected; {note}; baseline: the PI's p95")  # fmt: skip
+
+
+def _release(designer: object, slider_p95: float) -> Figure:
+    """The z slider let go, 20 times: to its view painted and to its root locus' curve."""
+    times = np.array(
+        [designer.evaluate(_RELEASE_JS, ["z", float(v)]) for v in np.linspace(1.0, 2.0, 20)]
+    )
+    view_p95, curve_p95 = (_p95(list(times[:, k])) for k in (0, 1))
+    note = (
+        f"a slider let go: its view painted p95 {view_p95:.1f} ms, its root locus' curve "
+        f"painted p95 {curve_p95:.1f} ms; baseline: the moving slider's p95"
+    )
+    return Figure(
+        "studio.release_locus_p95_ms", curve_p95, "ms", slider_p95, slider_p95 / curve_p95, note
+    )
 
 
 def _dropped(url: str, window: list[float]) -> Figure:

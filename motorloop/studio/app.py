@@ -421,9 +421,23 @@ class _Coalescer:
         except Exception as err:
             out = [("me", _error(request.type, err))]
         await self.send(out, self.ws)
+        if not any(r.type == "view" for r in self.queue):  # no newer view: the locus' curve
+            await self._follow_up()
+
+    async def _follow_up(self) -> None:
+        out: Sequence[tuple[str, dict[str, Any] | str]]
+        try:
+            out = await asyncio.to_thread(self._encoded, self.state.locus_curve)
+        except Exception as err:
+            out = [("me", _error("locus", err))]
+        await self.send(out, self.ws)
 
     def _answer(self, request: StudioRequest) -> list[tuple[str, str]]:
-        return [(who, _encode(message)) for who, message in self.state.handle(request)]
+        return self._encoded(lambda: self.state.handle(request))
+
+    @staticmethod
+    def _encoded(answer: Any) -> list[tuple[str, str]]:
+        return [(who, _encode(message)) for who, message in answer()]
 
 
 #: Why a state-changing request with the cookie but not from this server's page is refused.

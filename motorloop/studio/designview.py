@@ -26,12 +26,15 @@ from motorloop.studio.locus import LoopLocus
 __all__ = [
     "DesignView",
     "PageMessage",
+    "controller_message",
     "design_view",
+    "locus_message",
     "loop_in_view",
     "page_values",
     "series",
     "step_marks",
     "step_window_s",
+    "view_locus",
 ]
 
 #: Bode and Nyquist frequencies per decade span; enough for a smooth curve on screen.
@@ -86,7 +89,7 @@ class DesignView:
             jsonable(
                 {
                     "plant": self.plant.to_dict(),
-                    "controller": _controller_message(self.controller),
+                    "controller": controller_message(self.controller),
                     "specs": self.specs.to_dict(),
                     "margins": {
                         "phase_margin_deg": m.phase_margin_deg,
@@ -129,26 +132,41 @@ class DesignView:
             t=series(step.time_s), y=series(step.output), u=series(step.control_v),
             r=series(step.reference), marks=page_values(step_marks(step)),
         )  # fmt: skip
-        small["locus"] = {
-            "k1": series(locus.values),
-            "re": series(np.real(locus.poles).T),  # a row per root: the page draws dots
-            "im": series(np.imag(locus.poles).T),
-            "open_loop_poles": series(np.real(locus.open_loop_poles)),
-            "open_loop_poles_im": series(np.imag(locus.open_loop_poles)),
-            "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
-            "open_loop_zeros_im": series(np.imag(locus.open_loop_zeros)),
-            "poles_re": series(np.real(locus.design_poles)),
-            "poles_im": series(np.imag(locus.design_poles)),
-            "delay_s": locus.delay_s,
-            "reach_rad_s": locus.reach_rad_s,
-        }
+        small["locus"] = locus_message(locus)
         return small
 
     def _response(self) -> np.ndarray:
         return np.asarray(self.margins.loop.response(self.frequency_rad_s))
 
 
-def _controller_message(controller: PIController | PIDController) -> dict[str, Any]:
+def locus_message(locus: LoopLocus) -> dict[str, Any]:
+    """Return the root locus as the page reads it (its curve None when not computed).
+
+    Examples
+    --------
+    >>> from motorloop.studio.locus import loop_locus
+    >>> from motorloop.verify.rational import RationalLoop
+    >>> loop = RationalLoop.from_pi(PIController(3.0, 40.0), FirstOrderPlant(18.52, 40.0))
+    >>> locus_message(loop_locus(loop, 3.0, curve=False))["k1"] is None
+    True
+    """
+    drawn = locus.values.size > 0
+    return {
+        "k1": series(locus.values) if drawn else None,
+        "re": series(np.real(locus.poles).T) if drawn else None,  # a row per root: dots
+        "im": series(np.imag(locus.poles).T) if drawn else None,
+        "open_loop_poles": series(np.real(locus.open_loop_poles)),
+        "open_loop_poles_im": series(np.imag(locus.open_loop_poles)),
+        "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
+        "open_loop_zeros_im": series(np.imag(locus.open_loop_zeros)),
+        "poles_re": series(np.real(locus.design_poles)),
+        "poles_im": series(np.imag(locus.design_poles)),
+        "delay_s": locus.delay_s,
+        "reach_rad_s": locus.reach_rad_s,
+    }
+
+
+def controller_message(controller: PIController | PIDController) -> dict[str, Any]:
     """Return the design as the page reads it: its kind, kp, ki and (a PID's) kd, tf, k1 and z."""
     if isinstance(controller, PIDController):
         # The PID's PI part in the page's knobs: k1 = ki, z = ki/kp.
@@ -330,6 +348,21 @@ def loop_in_view(plant: FirstOrderPlant, controller: PIController, specs: Specs)
     return RationalLoop.from_pi(controller, plant, extra_delay_s=extra)
 
 
+def view_locus(
+    plant: FirstOrderPlant, controller: PIController | PIDController, *, curve: bool = True
+) -> LoopLocus:
+    """Return the designer's root locus: the loop as it runs, in k1 (a PID's k1 = ki).
+
+    The plant's dead time and the implementation delay in ``plant`` are the locus'
+    delay (:func:`motorloop.studio.locus.loop_locus`, ``curve`` as there).
+    """
+    from motorloop.loop import Loop
+    from motorloop.studio.locus import loop_locus
+    from motorloop.verify.loop_engine import rational_loop
+
+    return loop_locus(rational_loop(Loop(plant, controller)), controller.ki, curve=curve)
+
+
 def design_view(
     plant: FirstOrderPlant,
     controller: PIController | PIDController,
@@ -337,6 +370,7 @@ def design_view(
     *,
     reference_rad_s: float = 1.0,
     voltage_limit_v: float = math.inf,
+    locus_curve: bool = True,
 ) -> DesignView:
     """Compute every figure of the designer page.
 
@@ -353,6 +387,9 @@ def design_view(
         Height of the simulated reference step, rad/s.
     voltage_limit_v : float
         Actuator saturation of the simulated step, V (inf: linear).
+    locus_curve : bool
+        Whether the root locus' curve is computed (False: the design's roots only, for
+        a knob still moving; :func:`motorloop.studio.locus.loop_locus`).
 
     Returns
     -------
@@ -365,7 +402,6 @@ def design_view(
     (True, 90.0)
     """
     from motorloop.loop import Loop
-    from motorloop.studio.locus import loop_locus
     from motorloop.verify.loop_box import verify_loop
     from motorloop.verify.loop_engine import rational_loop, simulate_loop
     from motorloop.verify.margin_engine import margins
@@ -411,7 +447,7 @@ def design_view(
     else:
         checks = verify_loop(design, specs, grid_points=2).checks
     # The locus of the loop as it runs (its dead time and implementation delay), in k1.
-    locus = loop_locus(rational_loop(design), controller.ki)  # k1 = ki, the PI's or the PID's
+    locus = view_locus(plant, controller, curve=locus_curve)
     return DesignView(
         plant=plant,
         controller=controller,

@@ -49,12 +49,14 @@ class LoopLocus:
     """tau, s (0: the locus of D + g N, every root)."""
 
 
-def loop_locus(loop: RationalLoop, k1: float) -> LoopLocus:
+def loop_locus(loop: RationalLoop, k1: float, *, curve: bool = True) -> LoopLocus:
     """Return the locus of ``loop`` (the design's, at k1) over k1 in [decade/100, 10 decade].
 
     It depends on k1 only through its decade, so dragging k1 reuses it; the design's own
     roots are computed apart, exactly. The box reaches 2.5 times past the largest
-    open-loop pole or zero and the design's roots.
+    open-loop pole or zero and the design's roots. Without ``curve`` only the design's
+    roots are found (``values`` and ``poles`` are empty): a knob still moving shows
+    them on the curve it last had, which follows once it settles.
 
     Examples
     --------
@@ -69,7 +71,10 @@ def loop_locus(loop: RationalLoop, k1: float) -> LoopLocus:
     # The loop at k1 = 1, to 12 digits: the same shape at another k1 is the same cache key.
     shape = RationalLoop(tuple(float(f"{c / k1:.12g}") for c in loop.num), loop.den, loop.delay_s)
     reach = _reach(shape, decade)
-    values, poles = _cached(shape, decade, reach)
+    if curve:
+        values, poles = _cached(shape, decade, reach)
+    else:
+        values, poles = np.empty(0), np.empty((0, 0), dtype=complex)
     return LoopLocus(
         values=values,
         poles=poles,

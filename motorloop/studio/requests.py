@@ -169,6 +169,8 @@ REQUEST_FIELDS: dict[str, dict[str, Field]] = {
         "kd": Number(DESIGN_KD, 0.0),
         "tf": Number(DESIGN_TF, 0.0),
         "specs": Fields(SPEC_FIELDS),
+        # live: a slider or a drag still moving (the root locus' curve waits for settled)
+        "input": Choice(("live", "settled"), "settled"),
     },
     "optimise": {
         "id": _ID,

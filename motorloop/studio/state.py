@@ -84,6 +84,8 @@ class StudioState:
     """The last Optimise's plant, controller, specs and design document."""
     stopping: str = ""
     """Why the server is stopping (a signal), once it is: every run's log says so."""
+    curve_due: bool = False
+    """A settled view was answered without its root locus' curve: :meth:`locus_curve` owes it."""
     lock: threading.Lock = field(default_factory=threading.Lock)
     """Guards the fields above."""
 
@@ -169,7 +171,8 @@ class StudioState:
         controller, specs = PIController(k1=k1, z=z), specs_from(request, self.specs)
         derivative = (request["kd"], request["tf"]) if request.get("kind") == "pid" else None
         shown = _with_derivative(controller, derivative)
-        view = self._view(model, shown, specs, request.get("id"))
+        live = request["input"] == "live"
+        view = self._view(model, shown, specs, request.get("id"), live=live)
         # only once it could be shown
         self.controller, self.derivative, self.specs = controller, derivative, specs
         return [view]
@@ -185,11 +188,15 @@ class StudioState:
         controller: PIController | PIDController,
         specs: Specs,
         request_id: Any,
+        *,
+        live: bool = False,
     ) -> tuple[str, dict[str, Any]]:
         """Return the designer's view of a design; raise, changing nothing, if it fails.
 
         The view's loop is the one Optimise designs and ``motorloop verify`` checks: the
         model with the shared question's implementation delay (the PI runs sampled).
+        The root locus' curve is not in it: a settled design's follows as its own message
+        (:meth:`locus_curve`), a knob still moving (``live``) keeps the curve it had.
         """
         from motorloop.defaults import DEFAULT_QUESTION
         from motorloop.studio.designview import PageMessage, design_view
@@ -200,10 +207,35 @@ class StudioState:
             specs,
             reference_rad_s=DESIGNER_REFERENCE_RAD_S,
             voltage_limit_v=self.runner.plant.info.voltage_limit_v,
+            locus_curve=False,
         )
+        self.curve_due = not live
         impl = DEFAULT_QUESTION.implementation.describe()
         message = {"type": "view", "id": request_id, **view.to_message(), "implementation": impl}
         return ("me", PageMessage(message))
+
+    def locus_curve(self) -> Outgoing:
+        """Return the root locus' curve of the design shown, once after a settled view.
+
+        The view is answered first (its figures and the design's roots); the curve,
+        the costliest figure, follows in a message of its own naming the design it is of,
+        and nothing when no settled view is waiting for one.
+        """
+        from motorloop.defaults import DEFAULT_QUESTION
+        from motorloop.studio.designview import controller_message, locus_message, view_locus
+
+        with self.lock:
+            if not self.curve_due or self.model is None or self.controller is None:
+                return []
+            self.curve_due = False
+            model, design = self.model, self.need_design()
+        locus = view_locus(DEFAULT_QUESTION.implementation.in_loop(model), design)
+        message = {
+            "type": "locus",
+            "controller": controller_message(design),
+            "locus": locus_message(locus),
+        }
+        return [("me", message)]
 
     def optimise(self, request: Request) -> Outgoing:
         """Answer an Optimise: the synthesis of the kind selected, run without the lock.

@@ -318,7 +318,7 @@ def test_dragging_the_magnitude_curve_up_sets_k1_and_holds_z(page, studio):
 
 def test_dragging_a_closed_loop_pole_along_the_root_locus_sets_k1(page, studio):
     _open(page, studio, "designer")
-    page.wait_for_function("window.studio.stats.views >= 1")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
     view = page.evaluate("window.studio.view")
     k1, z, lc = view["controller"]["k1"], view["controller"]["z"], view["locus"]
     pole = page.evaluate("window.studio.handles.poles()")[0]
@@ -1113,7 +1113,7 @@ def test_hovering_the_bode_plot_reads_w_gain_and_phase_there(page, studio):
 
 def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio):
     _open(page, studio, "designer")
-    page.wait_for_function("window.studio.stats.views >= 1")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
     scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
     full = page.evaluate(scale.format("magPlot"))
     box = page.locator("#bode-mag .u-over").bounding_box()
@@ -1306,3 +1306,66 @@ def test_the_scope_has_level_cursors_beside_the_time_cursors_draggable_cleared_o
     assert page.evaluate("window.studio.cursors") == [None, None]
     for readout in ("#lvl-2", "#dlvl", "#cur-a", "#dt"):
         assert page.inner_text(readout) == "–"
+
+
+def test_a_moving_knob_keeps_the_locus_curve_and_the_settled_design_gets_its_own(page, studio):
+    from motorloop.defaults import DEFAULT_QUESTION
+    from motorloop.studio.designview import view_locus
+
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
+    before = page.evaluate("window.studio.view.locus")
+    curves = page.evaluate("window.studio.stats.curves")
+    # The z slider moving: each view has the design's roots, the curve stays the last one.
+    for value in ("1.3", "1.4"):
+        views = page.evaluate("window.studio.stats.views")
+        page.evaluate(
+            f"""() => {{ const s = document.getElementById('z');
+                        s.value = '{value}'; s.dispatchEvent(new Event('input')); }}"""
+        )
+        pending = "window.studio.view.id === window.studio.pending"
+        page.wait_for_function(f"window.studio.stats.views > {views} && {pending}")
+    moving = page.evaluate("window.studio.view")
+    assert moving["locus"]["re"] == before["re"] and moving["locus"]["k1"] == before["k1"]
+    assert moving["locus"]["poles_re"] != before["poles_re"]  # the roots follow the knob
+    assert page.evaluate("window.studio.stats.curves") == curves
+    # Let go: the settled design's own curve follows, the engine's locus of it.
+    page.dispatch_event("#z", "change")
+    page.wait_for_function(f"window.studio.stats.curves > {curves}")
+    shown = page.evaluate("window.studio.view")
+    c = shown["controller"]
+    from motorloop.controller import PIController
+
+    engine = view_locus(
+        DEFAULT_QUESTION.implementation.in_loop(studio.state.model), PIController(c["k1"], c["z"])
+    )
+    re = np.array(shown["locus"]["re"], dtype=float)
+    assert_allclose(re, engine.poles.real.T, rtol=1e-9, atol=1e-9, equal_nan=True)
+    assert_allclose(shown["locus"]["k1"], engine.values, rtol=1e-12)
+
+
+def test_a_long_time_base_draws_each_pixel_columns_extremes_so_every_peak_stays(page, studio):
+    _step_done(page, studio)
+    page.uncheck("#trigger")
+    page.select_option("#timebase", "10")
+    width = page.evaluate("window.studio.plots.scope.bbox.width / devicePixelRatio")
+    # More samples in the window than two a pixel column (the stream runs on meanwhile).
+    page.wait_for_function(f"window.studio.data.t.length > {2 * width + 200}")
+    frames = page.evaluate("window.studio.stats.frames")
+    page.wait_for_function(f"window.studio.stats.frames > {frames + 2}")
+    page.click("#pause")
+    drawn = page.evaluate("window.studio.plots.scope.data")
+    t0, t1 = drawn[0][0], drawn[0][-1]
+    held = page.evaluate(
+        f"""(() => {{ const d = window.studio.data, out = {{}};
+              const i0 = d.t.findIndex((t) => t >= {t0}), i1 = d.t.findIndex((t) => t > {t1});
+              for (const k of ['t', 'y', 'u']) out[k] = d[k].slice(i0, i1 < 0 ? undefined : i1);
+              return out; }})()"""
+    )
+    assert len(held["t"]) > 2 * width  # more samples than two a pixel column
+    assert len(drawn[0]) <= 2 * round(width) + 2  # two points a pixel column
+    # Peak detect: the least and the greatest of every channel are on screen.
+    for k, i in (("y", 1), ("u", 4)):
+        shown = [v for v in drawn[i] if v is not None]
+        assert max(shown) == max(held[k]) and min(shown) == min(held[k]), k
+    assert max(v for v in drawn[4] if v is not None) == 2.0  # the step's 2 V

@@ -5,6 +5,7 @@ navLinks();
 $("save-model").href = "/model.json";
 const KEEP = 60000; // samples kept for the display (60 s at 1 kHz); the server keeps the log
 const data = { t: [], y: [], y_sim: [], r: [], u: [], u_sim: [] };
+window.studio.data = data;  // what the scope holds (the tests compare what it draws)
 let triggerS = null, paused = false, dirty = false, shown = [0, 1], cursors = [null, null], levels = [null, null];
 let capture = null, plant = null, design = null;
 
@@ -40,7 +41,7 @@ function scopeMarks(u) {
 
 const scope = chart($("scope"), {
   // In one column (a small window) the Experiment card follows the scope: Run stays in view.
-  height: innerWidth > 1000 ? 330 : Math.round(Math.min(330, Math.max(180, 0.34 * innerHeight))),
+  height: innerWidth > 1000 ? 330 : Math.round(Math.min(330, Math.max(180, 0.3 * innerHeight))),
   scales: { x: { time: false }, v: { auto: true } },
   axes: [{ label: "t (s)" }, { label: "rad/s" }, { scale: "v", side: 1, label: "u (V)", grid: { show: false } }],
   series: [{ label: "t" }, { label: "y", stroke: "#1f5eff", width: 1.5 },
@@ -110,16 +111,48 @@ function windowNow() {
   return [last - base, last];
 }
 
-function draw() {
+// What the scope draws of samples i0..i1: every sample while there are fewer than two a
+// pixel column; else each column's samples as two points, their least and greatest (in
+// the order they came), as a digital scope's peak detect draws them: every peak stays
+// on screen and a long time base costs no more than a short one.
+const CHANNELS = ["y", "y_sim", "r", "u", "u_sim"];
+function columns(i0, i1) {
+  const width = Math.max(1, Math.round(scope.bbox.width / devicePixelRatio)), n = i1 - i0;
+  if (n <= 2 * width) return [data.t.slice(i0, i1), ...CHANNELS.map((k) => data[k].slice(i0, i1))];
+  const out = [[], ...CHANNELS.map(() => [])];
+  for (let b = 0; b < width; b++) {
+    const lo = i0 + Math.floor((b * n) / width), hi = i0 + Math.floor(((b + 1) * n) / width);
+    if (hi <= lo) continue;
+    out[0].push(data.t[lo], data.t[hi - 1]);
+    CHANNELS.forEach((k, c) => {
+      const v = data[k];
+      let min = null, max = null, iMin = lo, iMax = lo;
+      for (let i = lo; i < hi; i++) {
+        const x = v[i];
+        if (x === null || x !== x) continue;  // a gap (no model, open loop r): skipped
+        if (min === null || x < min) { min = x; iMin = i; }
+        if (max === null || x > max) { max = x; iMax = i; }
+      }
+      if (iMin <= iMax) out[c + 1].push(min, max); else out[c + 1].push(max, min);
+    });
+  }
+  return out;
+}
+
+let counted = 0;
+function draw(now) {
   if (dirty && !paused) {
     shown = windowNow();
     const i0 = lowerBound(data.t, shown[0]), i1 = lowerBound(data.t, shown[1] + 1e-9);
-    const cols = ["t", "y", "y_sim", "r", "u", "u_sim"].map((k) => data[k].slice(i0, i1));
+    const cols = columns(i0, i1);
     scope.batch(() => { scope.setScale("x", { min: shown[0], max: shown[1] }); scope.setData(cols, false); });
     window.studio.stats.frames += 1;
-    $("frames").textContent = window.studio.stats.frames;
-    $("samples").textContent = window.studio.stats.samples;
     dirty = false;
+  }
+  if (now - counted > 250) {  // the counters' text 4 times a second: a text change costs a layout
+    counted = now;
+    setText($("frames"), String(window.studio.stats.frames));
+    setText($("samples"), String(window.studio.stats.samples));
   }
   requestAnimationFrame(draw);
 }

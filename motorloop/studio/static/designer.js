@@ -247,9 +247,11 @@ magPlot.over.addEventListener("mousedown", (e) => {
     db: magPlot.posToVal(e.offsetY, "y"), k1: Number($("k1-num").value), z: Number($("z-num").value) };
 });
 window.addEventListener("mouseup", () => {
+  const dragged = window.studio.drag && (grab || locusGrab);
   if (grab || locusGrab) remember();
   grab = null; frozenY = null;
   if (locusGrab) { locusGrab = null; if (view) showView(view); }  // the locus' own limits again
+  if (dragged) requestView();  // settled: the root locus' curve follows
 });
 magPlot.over.addEventListener("mousemove", (e) => {
   if (!grab || !(e.buttons & 1)) return;
@@ -257,7 +259,7 @@ magPlot.over.addEventListener("mousemove", (e) => {
   window.studio.drag = { mode: grab.mode, from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
   if (grab.mode === "zero") setController(grab.k1, clamp(w, DESIGN_Z));
   else setController(clamp(grab.k1 * 10 ** ((db - grab.db) / 20), DESIGN_K1), grab.z);
-  requestView();
+  requestView(true);
 });
 
 // The locus point nearest (px, py), CSS px: the gain there, log-interpolated along the
@@ -291,7 +293,7 @@ $("locus").addEventListener("mousemove", (e) => {
   if (k1 === null) return;
   window.studio.drag = { mode: "locus", k1 };
   setController(clamp(k1, DESIGN_K1), locusGrab.z);
-  requestView();
+  requestView(true);
 });
 
 // The design history: each design the student settled on (a slider let go, a number
@@ -407,18 +409,23 @@ function showModelEntry(model) {
   setField($("model-delay"), fmt(model.delay_s, 6));
 }
 
-function requestView() {
+// live: a slider or a drag still moving; the server then leaves the root locus' curve
+// as it was (the costliest figure), and sends it after the settled request at the end.
+let liveInput = false;
+function requestView(live = false) {
   const lacking = missing();
   showMissing(lacking);
   if (lacking) return;
   requestId += 1;
   window.studio.pending = requestId;
+  liveInput = live;  // the latest input's, as the request that goes is the latest
   if (inFlight && performance.now() - inFlight.at < 2000) { inFlight.queued = true; return; }
   sendView();
 }
 function sendView() {
   inFlight = { id: requestId, at: performance.now(), queued: false, then: inFlight && inFlight.then };
-  api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(), specs: specs() });
+  api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(),
+    specs: specs(), input: liveInput ? "live" : "settled" });
 }
 function answered(id) {  // the request in flight is answered (or refused): send the latest
   if (!inFlight || inFlight.id !== id) return;
@@ -477,13 +484,22 @@ function showView(message) {
     { x: message.nyquist.re, y: message.nyquist.im.map((v) => (v === null ? null : -v)), color: "#84adff", width: 1 },
     { x: [-1], y: [0], color: "#b42318", points: "x" },
   ], { limits: [-2.5, 1.5, -2.2, 2.2], equal: true, xlabel: "Re L" });
+  drawLocus(lc);
+  window.studio.stats.views += 1;
+}
+
+// The root locus: its curve (the dots of every gain) from the last message that had one
+// (a live view has none: the knob is still moving), the design's roots from this view.
+let curve = null;
+function drawLocus(lc) {
+  if (lc.k1 !== null) curve = { k1: lc.k1, re: lc.re, im: lc.im };
+  else Object.assign(lc, curve || { k1: [], re: [], im: [] });
   xyPlot($("locus"), [
     ...lc.re.map((re, i) => ({ x: re, y: lc.im[i], color: "#84adff", points: "dot", radius: 1.5 })),
     { x: lc.open_loop_poles, y: lc.open_loop_poles_im, color: "#1d2433", points: "x" },
     { x: lc.open_loop_zeros, y: lc.open_loop_zeros_im, color: "#1d2433", points: "dot", radius: 5, hollow: true },
     { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 5 },
   ], { xlabel: "Re s", limits: locusGrab ? locusGrab.limits : undefined });
-  window.studio.stats.views += 1;
 }
 
 const api = connect("designer", {
@@ -520,6 +536,13 @@ const api = connect("designer", {
       : [span(message.conflicting.length ? "infeasible" : "not applied", "fail"),
         message.conflicting.length ? `: conflict ${message.conflicting.join(" + ")}. ${message.message}` : `: ${message.message}`]));
   },
+  locus(message) {  // the curve of a settled view, when it is still the design shown
+    if (!view || !sameDesign(view.controller, message.controller)) return;
+    view.locus = { ...view.locus, k1: message.locus.k1, re: message.locus.re, im: message.locus.im };
+    window.studio.view = view;
+    drawLocus(view.locus);
+    window.studio.stats.curves = (window.studio.stats.curves || 0) + 1;
+  },
   model(message) { showModelEntry(message.model); requestView(); },
   error(message) {
     if (message.request === "view" && inFlight) answered(inFlight.id);
@@ -529,8 +552,8 @@ const api = connect("designer", {
 window.studio.api = api;
 
 for (const name of ["k1", "z"]) {
-  $(name).addEventListener("input", () => { $(`${name}-num`).value = fmt(10 ** Number($(name).value), 6); requestView(); });
-  $(name).addEventListener("change", remember);  // the slider let go
+  $(name).addEventListener("input", () => { $(`${name}-num`).value = fmt(10 ** Number($(name).value), 6); requestView(true); });
+  $(name).addEventListener("change", () => { requestView(); remember(); });  // the slider let go: settled
   $(`${name}-num`).addEventListener("change", () => { $(name).value = Math.log10(Number($(`${name}-num`).value)); requestView(); remember(); });
 }
 $("kind").addEventListener("change", () => { setKind($("kind").value); requestView(); remember(); });
