@@ -20,7 +20,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -186,35 +186,29 @@ def build_app(state: StudioState, access: Access, *, log_dir: Path) -> Starlette
             headers={"Content-Disposition": f'attachment; filename="{path.name}"'},
         )
 
-    async def design_file(request: Request) -> Response:
+    async def json_file(
+        request: Request, document: Callable[[], dict[str, Any]], name: str
+    ) -> Response:
+        """Answer a download of ``document()`` as ``name``; 409 naming what is missing."""
         refused = denied(request)
         if refused is not None:
             return refused
-        # A design file keeps the files' convention (inf as "inf"), as `motorloop design -o`.
+        # A file keeps the files' convention (inf as "inf"), as `motorloop design -o`.
         try:
-            document = await asyncio.to_thread(state.design_document)
+            text = json.dumps(await asyncio.to_thread(document), indent=2, allow_nan=False)
         except MotorloopError as err:  # no model or no design yet: say which
             return Response(f"409 Conflict: {_line(err)}\n", 409)
-        text = json.dumps(document, indent=2, allow_nan=False)
         return Response(
             text + "\n",
             media_type="application/json",
-            headers={"Content-Disposition": 'attachment; filename="design.json"'},
+            headers={"Content-Disposition": f'attachment; filename="{name}"'},
         )
 
+    async def design_file(request: Request) -> Response:
+        return await json_file(request, state.design_document, "design.json")
+
     async def model_file(request: Request) -> Response:
-        refused = denied(request)
-        if refused is not None:
-            return refused
-        try:
-            document = await asyncio.to_thread(state.model_document)
-        except MotorloopError as err:  # no model yet: say how to get one
-            return Response(f"409 Conflict: {_line(err)}\n", 409)
-        return Response(
-            json.dumps(document, indent=2, allow_nan=False) + "\n",
-            media_type="application/json",
-            headers={"Content-Disposition": 'attachment; filename="model.json"'},
-        )
+        return await json_file(request, state.model_document, "model.json")
 
     async def send(
         messages: Sequence[tuple[str, dict[str, Any] | str]], me: WebSocket | None
@@ -377,6 +371,9 @@ class _Coalescer:
         self.wake = asyncio.Event()
         self.task = asyncio.create_task(self._work())
         self.optimising: asyncio.Task[None] | None = None
+        self.following: asyncio.Task[None] | None = None
+        """The task sending a settled view's root locus curve (:meth:`_follow_up`)."""
+        self.follow_again = False
 
     #: Requests one tab may have waiting: beyond, a request is refused (Stop never waits).
     LIMIT = 32
@@ -404,6 +401,8 @@ class _Coalescer:
 
     def cancel(self) -> None:
         self.task.cancel()
+        if self.following is not None:
+            self.following.cancel()
         if self.optimising is not None:
             self.optimising.cancel()  # its thread ends on its own; nothing is sent
 
@@ -422,15 +421,30 @@ class _Coalescer:
             out = [("me", _error(request.type, err))]
         await self.send(out, self.ws)
         if not any(r.type == "view" for r in self.queue):  # no newer view: the locus' curve
-            await self._follow_up()
+            self._follow_up()
 
-    async def _follow_up(self) -> None:
+    def _follow_up(self) -> None:
+        """Send the settled view's locus curve from a task of its own, one at a time.
+
+        Beside the queue, so a view asked for meanwhile is not kept waiting behind it;
+        one asked for while a curve is computed gets its own once that one is sent.
+        """
+        if self.following is not None and not self.following.done():
+            self.follow_again = True
+            return
+        self.follow_again = False
+        self.following = asyncio.create_task(self._curve())
+
+    async def _curve(self) -> None:
         out: Sequence[tuple[str, dict[str, Any] | str]]
         try:
             out = await asyncio.to_thread(self._encoded, self.state.locus_curve)
         except Exception as err:
             out = [("me", _error("locus", err))]
         await self.send(out, self.ws)
+        if self.follow_again:
+            self.follow_again = False
+            await self._curve()
 
     def _answer(self, request: StudioRequest) -> list[tuple[str, str]]:
         return self._encoded(lambda: self.state.handle(request))
@@ -551,8 +565,15 @@ async def _broadcast(state: StudioState, clients: Clients, send: Any) -> None:
     seq = clients.sent_seq = state.runner.buffer.seq
     loop = asyncio.get_running_loop()
     pending: set[asyncio.Task[None]] = set()
+    due = loop.time()
     while True:
-        await asyncio.sleep(FRAME_PERIOD_S)
+        # On a fixed clock: a frame's own time does not stretch the period (60 a second,
+        # not 1/60 s plus the work); a loop fallen behind starts the clock again.
+        due += FRAME_PERIOD_S
+        late = loop.time() - due
+        if late > FRAME_PERIOD_S:
+            due = loop.time()
+        await asyncio.sleep(max(due - loop.time(), 0.0))
         seq, rows = state.runner.buffer.since(seq)
         clients.sent_seq = seq
         if rows:

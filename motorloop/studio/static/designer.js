@@ -155,12 +155,14 @@ function stepMarks(u, key) {
   const mk = view && view.step.marks, mt = view && view.step.metrics;
   if (!mk) return;
   const g = u.ctx, dpr = devicePixelRatio, top = u.bbox.top, bottom = top + u.bbox.height;
+  // A label's row: from the top (row > 0) while the curve is low, from the bottom (row < 0)
+  // once it has risen, so no label sits on the curve or the band.
   const vline = (t, color, label, row) => {
     if (t === null || t < u.scales.x.min || t > u.scales.x.max) return;
     const x = u.valToPos(t, "x", true);
     g.strokeStyle = g.fillStyle = color; g.setLineDash([4, 3]); g.lineWidth = 1.2 * dpr;
     g.beginPath(); g.moveTo(x, top); g.lineTo(x, bottom); g.stroke();
-    g.fillText(label, x + 4 * dpr, top + row * 13 * dpr);
+    g.fillText(label, x + 4 * dpr, row > 0 ? top + (row + 1) * 13 * dpr : bottom + (row + 0.5) * 13 * dpr);
   };
   const dot = (t, v, color, label) => {
     if (t === null || v === null || t < u.scales.x.min || t > u.scales.x.max) return;
@@ -173,8 +175,8 @@ function stepMarks(u, key) {
   g.font = `${11 * dpr}px system-ui`; g.textAlign = "left"; g.textBaseline = "alphabetic";
   if (key === "y") {
     vline(mk.t10_s, "#667085", "10 %", 1);
-    vline(mk.t90_s, "#667085", `90 % (rise ${signed(1e3 * mt.rise_time_s, 3)} ms)`, 2);
-    vline(mk.settling_time_s, "#067647", `settled ${signed(1e3 * mk.settling_time_s, 3)} ms`, 3);
+    vline(mk.t90_s, "#667085", `90 % (rise ${signed(1e3 * mt.rise_time_s, 3)} ms)`, -2);
+    vline(mk.settling_time_s, "#067647", `settled (2 %) ${signed(1e3 * mk.settling_time_s, 3)} ms`, -1);
     dot(mk.peak_time_s, mk.peak_y, "#b42318", `peak: overshoot ${signed(mt.overshoot_percent, 3)} %`);
   } else {
     dot(mk.u_peak_time_s, mk.u_peak_v, "#b42318", `u peak ${signed(mk.u_peak_v, 4)} V`);
@@ -203,7 +205,8 @@ const stepPlot = chart($("step"), {
   hooks: { draw: [(u) => stepMarks(u, "y")], setScale: [linkX] },
 }, [[0, 1], [0, 0], [0, 0], [null, null], [null, null]]);
 const stepUPlot = chart($("step-u"), {
-  height: 130, scales: stepX(), cursor: { ...stepCursor }, axes: [{ label: "t (s)" }, { label: "u (V)", size: 56 }],
+  height: 150, legend: { show: false }, scales: stepX(), cursor: { ...stepCursor },
+  axes: [{ label: "t (s)" }, { label: "u (V)", size: 56 }],
   series: [{ label: "t (s)" }, { label: "u", stroke: "#f79009", width: 2 }],
   hooks: { draw: [(u) => stepMarks(u, "u")], setScale: [linkX] },
 }, [[0, 1], [0, 0]]);
