@@ -23,7 +23,19 @@ from motorloop.pid import PIDController
 from motorloop.specs import Semantics, Specs
 from motorloop.studio.locus import LoopLocus
 
-__all__ = ["DesignView", "PageMessage", "design_view", "loop_in_view", "page_values", "series"]
+__all__ = [
+    "DesignView",
+    "PageMessage",
+    "controller_message",
+    "design_view",
+    "locus_message",
+    "loop_in_view",
+    "page_values",
+    "series",
+    "step_marks",
+    "step_window_s",
+    "view_locus",
+]
 
 #: Bode and Nyquist frequencies per decade span; enough for a smooth curve on screen.
 _POINTS = 400
@@ -77,7 +89,7 @@ class DesignView:
             jsonable(
                 {
                     "plant": self.plant.to_dict(),
-                    "controller": _controller_message(self.controller),
+                    "controller": controller_message(self.controller),
                     "specs": self.specs.to_dict(),
                     "margins": {
                         "phase_margin_deg": m.phase_margin_deg,
@@ -118,28 +130,43 @@ class DesignView:
         small["nyquist"] = {"re": series(_clip(response.real)), "im": series(_clip(response.imag))}
         small["step"].update(
             t=series(step.time_s), y=series(step.output), u=series(step.control_v),
-            r=series(step.reference),
+            r=series(step.reference), marks=page_values(step_marks(step)),
         )  # fmt: skip
-        small["locus"] = {
-            "k1": series(locus.values),
-            "re": series(np.real(locus.poles).T),  # a row per root: the page draws dots
-            "im": series(np.imag(locus.poles).T),
-            "open_loop_poles": series(np.real(locus.open_loop_poles)),
-            "open_loop_poles_im": series(np.imag(locus.open_loop_poles)),
-            "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
-            "open_loop_zeros_im": series(np.imag(locus.open_loop_zeros)),
-            "poles_re": series(np.real(locus.design_poles)),
-            "poles_im": series(np.imag(locus.design_poles)),
-            "delay_s": locus.delay_s,
-            "reach_rad_s": locus.reach_rad_s,
-        }
+        small["locus"] = locus_message(locus)
         return small
 
     def _response(self) -> np.ndarray:
         return np.asarray(self.margins.loop.response(self.frequency_rad_s))
 
 
-def _controller_message(controller: PIController | PIDController) -> dict[str, Any]:
+def locus_message(locus: LoopLocus) -> dict[str, Any]:
+    """Return the root locus as the page reads it (its curve None when not computed).
+
+    Examples
+    --------
+    >>> from motorloop.studio.locus import loop_locus
+    >>> from motorloop.verify.rational import RationalLoop
+    >>> loop = RationalLoop.from_pi(PIController(3.0, 40.0), FirstOrderPlant(18.52, 40.0))
+    >>> locus_message(loop_locus(loop, 3.0, curve=False))["k1"] is None
+    True
+    """
+    drawn = locus.values.size > 0
+    return {
+        "k1": series(locus.values) if drawn else None,
+        "re": series(np.real(locus.poles).T) if drawn else None,  # a row per root: dots
+        "im": series(np.imag(locus.poles).T) if drawn else None,
+        "open_loop_poles": series(np.real(locus.open_loop_poles)),
+        "open_loop_poles_im": series(np.imag(locus.open_loop_poles)),
+        "open_loop_zeros": series(np.real(locus.open_loop_zeros)),
+        "open_loop_zeros_im": series(np.imag(locus.open_loop_zeros)),
+        "poles_re": series(np.real(locus.design_poles)),
+        "poles_im": series(np.imag(locus.design_poles)),
+        "delay_s": locus.delay_s,
+        "reach_rad_s": locus.reach_rad_s,
+    }
+
+
+def controller_message(controller: PIController | PIDController) -> dict[str, Any]:
     """Return the design as the page reads it: its kind, kp, ki and (a PID's) kd, tf, k1 and z."""
     if isinstance(controller, PIDController):
         # The PID's PI part in the page's knobs: k1 = ki, z = ki/kp.
@@ -213,6 +240,98 @@ def continuous_phase_deg(loop: Any, w_rad_s: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.angle(rational)) - w_rad_s * loop.delay_s)
 
 
+#: The step's window, s: at least this, at most that (a design slower than 5 s is shown cut).
+_SHORTEST_STEP_S, _LONGEST_STEP_S = 0.05, 5.0
+
+
+def step_window_s(crossover_rad_s: float, poles: np.ndarray) -> float:
+    """Return how long the designer's step runs, s: until the closed loop has settled.
+
+    Ten crossover periods (10/wc) show a fast loop's transient; a slow closed-loop
+    pole (a PI's zero well below the crossover leaves one near it) settles to 2 % in
+    ln(50)/sigma, so the window runs 1.5 times that past the step. An unstable loop
+    keeps 10/wc. Clipped to [0.05, 5] s.
+
+    Examples
+    --------
+    >>> step_window_s(55.0, np.array([-55.0, -40.0]))  # 10/wc: the poles settle sooner
+    0.18181818181818182
+    >>> round(step_window_s(60.0, np.array([-110.0, -3.3])), 3)  # the slow pole's 1.5 ln(50)/3.3
+    1.778
+    """
+    window = 10.0 / crossover_rad_s
+    sigma = -np.real(np.asarray(poles, dtype=complex))
+    if sigma.size and np.all(sigma > 0):
+        window = max(window, 1.5 * math.log(50.0) / float(sigma.min()))
+    return float(np.clip(window, _SHORTEST_STEP_S, _LONGEST_STEP_S))
+
+
+def step_marks(step: Any) -> dict[str, float]:
+    """Return where the step's characteristics are drawn (sisotool's characteristics).
+
+    On r -> y: the peak (its time and y, the overshoot's point), the 10 % and 90 %
+    crossings that bound the rise time, the settling time and the settling band around
+    the final value; on r -> u: u's peak (its time and value). Times from the step, s;
+    a characteristic the step does not have (no overshoot) is nan.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> from motorloop.verify.metrics import step_metrics
+    >>> t = np.linspace(0.0, 5.0, 5001)
+    >>> y, u = 1.0 - np.exp(-t), 2.0 * np.exp(-t)
+    >>> run = SimpleNamespace(time_s=t, output=y, control_v=u,
+    ...                       metrics=step_metrics(t, y, control=u, final_value=1.0))
+    >>> marks = step_marks(run)
+    >>> round(marks["t90_s"] - marks["t10_s"], 3), marks["u_peak_time_s"], marks["u_peak_v"]
+    (2.197, 0.0, 2.0)
+    """
+    t, y = np.asarray(step.time_s, dtype=float), np.asarray(step.output, dtype=float)
+    u, m = np.asarray(step.control_v, dtype=float), step.metrics
+    y0, yf = float(y[0]), float(m.final_value)
+    peak_s = float(m.peak_time_s)
+    k = int(np.argmax(np.abs(u)))
+    band = m.settling_band * abs(yf - y0)
+    return {
+        "t10_s": _first_crossing_s(t, y, y0 + 0.1 * (yf - y0)),
+        "t90_s": _first_crossing_s(t, y, y0 + 0.9 * (yf - y0)),
+        "y10": y0 + 0.1 * (yf - y0),
+        "y90": y0 + 0.9 * (yf - y0),
+        "peak_time_s": peak_s,
+        # The overshoot's own point: the peak that overshoot_percent measures (its samples' max).
+        "peak_y": y0 + (1.0 + float(m.overshoot_percent) / 100.0) * (yf - y0)
+        if math.isfinite(peak_s)
+        else math.nan,
+        "settling_time_s": float(m.settling_time_s),
+        "final": yf,
+        "band_lo": yf - band,
+        "band_hi": yf + band,
+        "u_peak_time_s": float(t[k]),
+        "u_peak_v": float(u[k]),
+    }
+
+
+def _first_crossing_s(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """Return when y first reaches ``level`` from its start, interpolated (nan: never)."""
+    rising = level >= y[0]
+    hit = np.flatnonzero(y >= level if rising else y <= level)
+    if hit.size == 0:
+        return math.nan
+    i = int(hit[0])
+    if i == 0:
+        return float(t[0])
+    frac = (level - y[i - 1]) / (y[i] - y[i - 1])
+    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+
+
+def _settled(step: Any, band: float = 0.02) -> bool:
+    """Whether the step's last third stays within ``band`` of its reference."""
+    y, r = np.asarray(step.output, dtype=float), np.asarray(step.reference, dtype=float)
+    tail = slice(2 * y.size // 3, None)
+    height = float(np.max(np.abs(r))) or 1.0
+    return bool(np.all(np.abs(y[tail] - r[tail]) <= band * height))
+
+
 def _clip(x: np.ndarray, limit: float = 1e3) -> np.ndarray:
     """Keep the Nyquist curve drawable: the integrator sends it to infinity at w -> 0."""
     return np.clip(x, -limit, limit)
@@ -229,6 +348,21 @@ def loop_in_view(plant: FirstOrderPlant, controller: PIController, specs: Specs)
     return RationalLoop.from_pi(controller, plant, extra_delay_s=extra)
 
 
+def view_locus(
+    plant: FirstOrderPlant, controller: PIController | PIDController, *, curve: bool = True
+) -> LoopLocus:
+    """Return the designer's root locus: the loop as it runs, in k1 (a PID's k1 = ki).
+
+    The plant's dead time and the implementation delay in ``plant`` are the locus'
+    delay (:func:`motorloop.studio.locus.loop_locus`, ``curve`` as there).
+    """
+    from motorloop.loop import Loop
+    from motorloop.studio.locus import loop_locus
+    from motorloop.verify.loop_engine import rational_loop
+
+    return loop_locus(rational_loop(Loop(plant, controller)), controller.ki, curve=curve)
+
+
 def design_view(
     plant: FirstOrderPlant,
     controller: PIController | PIDController,
@@ -236,6 +370,7 @@ def design_view(
     *,
     reference_rad_s: float = 1.0,
     voltage_limit_v: float = math.inf,
+    locus_curve: bool = True,
 ) -> DesignView:
     """Compute every figure of the designer page.
 
@@ -252,6 +387,9 @@ def design_view(
         Height of the simulated reference step, rad/s.
     voltage_limit_v : float
         Actuator saturation of the simulated step, V (inf: linear).
+    locus_curve : bool
+        Whether the root locus' curve is computed (False: the design's roots only, for
+        a knob still moving; :func:`motorloop.studio.locus.loop_locus`).
 
     Returns
     -------
@@ -264,7 +402,6 @@ def design_view(
     (True, 90.0)
     """
     from motorloop.loop import Loop
-    from motorloop.studio.locus import loop_locus
     from motorloop.verify.loop_box import verify_loop
     from motorloop.verify.loop_engine import rational_loop, simulate_loop
     from motorloop.verify.margin_engine import margins
@@ -286,22 +423,31 @@ def design_view(
     w = np.geomspace(plant.a / 100.0, plant.a * 1000.0, _POINTS)
     response = loop.response(w)
     wc = found.gain_crossover_rad_s if math.isfinite(found.gain_crossover_rad_s) else plant.a
-    options = SimulationOptions(
-        duration_s=float(np.clip(10.0 / wc, 0.05, 5.0)),
-        sample_time_s=1e-3,
-        delay_s=extra_s,
-        saturation_v=voltage_limit_v,
-    )
+    poles = closed_loop_poles(loop.with_delay(0.0))
     reference = Reference.step(reference_rad_s)
+
+    def run(duration_s: float) -> Any:
+        options = SimulationOptions(
+            duration_s=duration_s, sample_time_s=1e-3, delay_s=extra_s, saturation_v=voltage_limit_v
+        )
+        if pi is not None:
+            return simulate(plant, pi, options, reference=reference)
+        return simulate_loop(design, options, reference=reference)
+
+    window_s = step_window_s(wc, poles)
+    step = run(window_s)
+    for _ in range(3):  # the delay or the saturation slowed it: a longer window, up to 5 s
+        if _settled(step) or window_s >= _LONGEST_STEP_S:
+            break
+        window_s = min(2.0 * window_s, _LONGEST_STEP_S)
+        step = run(window_s)
     checks: tuple[Any, ...]
     if pi is not None:
-        step = simulate(plant, pi, options, reference=reference)
         checks = verify_design(plant, pi, specs, examples=0, grid_points=2).checks
     else:
-        step = simulate_loop(design, options, reference=reference)
         checks = verify_loop(design, specs, grid_points=2).checks
     # The locus of the loop as it runs (its dead time and implementation delay), in k1.
-    locus = loop_locus(rational_loop(design), controller.ki)  # k1 = ki, the PI's or the PID's
+    locus = view_locus(plant, controller, curve=locus_curve)
     return DesignView(
         plant=plant,
         controller=controller,
@@ -313,6 +459,6 @@ def design_view(
         barrier_rad_s=specs.hf_factor * plant.a,
         step=step,
         locus=locus,
-        poles=closed_loop_poles(loop.with_delay(0.0)),
+        poles=poles,
         checks=checks,
     )

@@ -318,7 +318,7 @@ def test_dragging_the_magnitude_curve_up_sets_k1_and_holds_z(page, studio):
 
 def test_dragging_a_closed_loop_pole_along_the_root_locus_sets_k1(page, studio):
     _open(page, studio, "designer")
-    page.wait_for_function("window.studio.stats.views >= 1")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
     view = page.evaluate("window.studio.view")
     k1, z, lc = view["controller"]["k1"], view["controller"]["z"], view["locus"]
     pole = page.evaluate("window.studio.handles.poles()")[0]
@@ -1113,7 +1113,7 @@ def test_hovering_the_bode_plot_reads_w_gain_and_phase_there(page, studio):
 
 def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio):
     _open(page, studio, "designer")
-    page.wait_for_function("window.studio.stats.views >= 1")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
     scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
     full = page.evaluate(scale.format("magPlot"))
     box = page.locator("#bode-mag .u-over").bounding_box()
@@ -1147,3 +1147,225 @@ def test_the_wheel_zooms_the_bode_pair_and_a_double_click_resets_it(page, studio
     page.mouse.dblclick(locus["x"] + 0.5 * locus["width"], locus["y"] + 0.5 * locus["height"])
     page.wait_for_function("!document.getElementById('locus')._zoom")
     assert_allclose(page.evaluate("document.getElementById('locus')._view.limits"), before)
+
+
+def test_a_bench_opened_after_identify_replays_the_capture_with_the_models_y_sim(
+    browser, page, fresh_studio
+):
+    # No model while the step runs: its y_sim is blank until Identify draws the fit.
+    _step_done(page, fresh_studio)
+    page.click("#identify-step")
+    page.wait_for_function("window.studio.ySimRedrawn > 0")
+    sent = page.evaluate("window.studio.last.y_sim")
+    capture = page.evaluate("window.studio.last.step_capture")
+    # The student goes to the designer and back: a new page, replayed by the server.
+    page.goto(fresh_studio.url("designer"))
+    page.goto(fresh_studio.url("bench"))
+    page.wait_for_function("window.studio && window.studio.stats.frames > 3")
+    t, y, y_sim = (
+        np.array(v, dtype=float)
+        for v in page.evaluate("window.studio.plots.scope.data.slice(0, 3)")
+    )
+    on = (t >= capture["step_s"]) & (t <= capture["step_s"] + 0.3)
+    assert on.sum() > 100 and np.isfinite(y_sim[on]).all()
+    assert_allclose(y_sim[on], np.interp(t[on], sent["t"], sent["y_sim"]), atol=1e-9)
+    rms = np.sqrt(np.mean((y_sim[on] - y[on]) ** 2))
+    assert rms < 0.05 * (capture["final_rad_s"] - capture["initial_rad_s"])
+
+
+def _design(page, k1, z, kind="pi", kd=None):
+    """Type a design into the designer and wait for the view of it."""
+    views = page.evaluate("window.studio.stats.views")
+    if kind == "pid":
+        page.select_option("#kind", "pid")
+        page.fill("#kd-num", str(kd))
+    page.fill("#k1-num", str(k1))
+    page.fill("#z-num", str(z))
+    page.dispatch_event("#z-num", "change")
+    page.wait_for_function(
+        f"window.studio.stats.views > {views} && window.studio.view.controller.z === {z}"
+        f" && window.studio.view.controller.k1 === {k1}"
+        + (f" && window.studio.view.controller.kd === {kd}" if kind == "pid" else "")
+    )
+    return page.evaluate("window.studio.view")
+
+
+def test_the_r_to_y_and_r_to_u_steps_are_linked_and_mark_their_characteristics(page, studio):
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    view = _design(page, 10.0, 100.0)  # z above a: the loop overshoots
+    s = view["step"]
+    t, y, u = (np.array(s[k], dtype=float) for k in ("t", "y", "u"))
+    marks, metrics = s["marks"], s["metrics"]
+    # Two plots, r -> y and r -> u, each the engine's step.
+    assert_allclose(page.evaluate("window.studio.plots.stepPlot.data[1]"), y, rtol=1e-12)
+    assert_allclose(page.evaluate("window.studio.plots.stepUPlot.data[1]"), u, rtol=1e-12)
+    # The marks against their definitions: the peak is y's maximum and its overshoot,
+    # the 10 % and 90 % crossings bound the rise time, u's peak is max |u|.
+    assert metrics["overshoot_percent"] > 1.0, (view["controller"], view["plant"], metrics)
+    assert_allclose(marks["peak_y"], y.max(), rtol=1e-9)
+    y0, yf = y[0], metrics["final_value"]
+    overshoot = 100 * (marks["peak_y"] - yf) / (yf - y0)
+    assert_allclose(overshoot, metrics["overshoot_percent"], rtol=1e-2)
+    first90 = t[np.argmax(y >= y0 + 0.9 * (yf - y0))]
+    assert first90 - 1e-3 <= marks["t90_s"] <= first90
+    assert_allclose(marks["t90_s"] - marks["t10_s"], metrics["rise_time_s"], rtol=1e-9)
+    assert_allclose(abs(marks["u_peak_v"]), np.abs(u).max(), rtol=1e-12)
+    after = t >= metrics["settling_time_s"]
+    assert np.all(np.abs(y[after] - yf) <= marks["band_hi"] - yf + 1e-9)
+    assert not np.all(np.abs(y - yf) <= marks["band_hi"] - yf)  # before it, y was outside
+    # Linked time axes: the wheel over r -> y zooms r -> u too; a drag on r -> u moves r -> y.
+    scale = "[window.studio.plots.{0}.scales.x.min, window.studio.plots.{0}.scales.x.max]"
+    full = page.evaluate(scale.format("stepPlot"))
+    page.locator("#step-u").scroll_into_view_if_needed()
+    box = page.locator("#step .u-over").bounding_box()
+    page.mouse.move(box["x"] + 0.3 * box["width"], box["y"] + 0.5 * box["height"])
+    page.mouse.wheel(0, -120)
+    page.wait_for_function(f"window.studio.plots.stepUPlot.scales.x.max < {full[1]}")
+    linked = page.evaluate(scale.format("stepPlot"))
+    assert_allclose(page.evaluate(scale.format("stepUPlot")), linked)
+    low = page.locator("#step-u .u-over").bounding_box()
+    page.mouse.move(low["x"] + 0.2 * low["width"], low["y"] + 0.5 * low["height"])
+    page.mouse.down()
+    page.mouse.move(low["x"] + 0.4 * low["width"], low["y"] + 0.5 * low["height"], steps=5)
+    page.mouse.up()
+    dragged = page.evaluate(scale.format("stepUPlot"))
+    page.wait_for_function(f"window.studio.plots.stepPlot.scales.x.max === {dragged[1]}")
+    assert_allclose(page.evaluate(scale.format("stepPlot")), dragged)
+
+
+@pytest.mark.parametrize("kind", ["pi", "pid"])
+def test_at_800x600_the_designers_step_runs_until_a_slow_loop_has_settled(browser, studio, kind):
+    context = browser.new_context(viewport={"width": 800, "height": 600}, bypass_csp=True)
+    page = context.new_page()
+    page.set_default_timeout(WAIT_MS)
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1")
+    # z well below the crossover: a slow closed-loop pole near z, a long tail (10/wc ends in it).
+    view = _design(page, 0.5, 5.0, kind, kd=0.001 if kind == "pid" else None)
+    s = view["step"]
+    t, y, r = (np.array(s[k], dtype=float) for k in ("t", "y", "r"))
+    wc = view["margins"]["gain_crossover_rad_s"]
+    assert t[-1] > 3 * (10.0 / wc)  # longer than the old window
+    tail = t >= s["metrics"]["settling_time_s"]
+    # Settled for good within the window: y holds within 2 % of r from the settling time on.
+    assert tail.sum() > 0.2 * t.size
+    assert np.all(np.abs(y[tail] - r[tail]) <= 0.021 * r.max())
+    shown = page.evaluate("window.studio.plots.stepPlot.data[0]")
+    assert shown[-1] == t[-1]
+    context.close()
+
+
+def test_the_scope_has_level_cursors_beside_the_time_cursors_draggable_cleared_on_a_run(
+    page, studio
+):
+    _step_done(page, studio)
+    page.click("#pause")  # the screen holds still while the cursors are set and dragged
+    box = page.locator("#scope .u-over").bounding_box()
+    at = lambda fx, fy: (box["x"] + fx * box["width"], box["y"] + fy * box["height"])  # noqa: E731
+    # Two level cursors: their values are the y axis at the pixels clicked, Δy their difference.
+    page.select_option("#cursor-kind", "level")
+    page.mouse.click(*at(0.5, 0.3))
+    page.keyboard.down("Shift")
+    page.mouse.click(*at(0.5, 0.7))
+    page.keyboard.up("Shift")
+    level = "window.studio.plots.scope.posToVal({0}, 'y')"
+    want = [page.evaluate(level.format(f * box["height"])) for f in (0.3, 0.7)]
+    pixel = abs(page.evaluate(level.format(0)) - page.evaluate(level.format(1)))  # offsetY is whole
+    assert_allclose(page.evaluate("window.studio.levels"), want, atol=pixel)
+    assert want[0] > want[1]  # the upper line is the higher level
+    dlvl = float(page.inner_text("#dlvl").replace("\u2212", "-"))
+    levels = page.evaluate("window.studio.levels")
+    assert_allclose(dlvl, levels[1] - levels[0], rtol=1e-3)
+    assert page.inner_text("#cur-a") == "–"  # no time cursor was set
+    # Drag level 1 down: it follows the pointer; no new cursor is placed where it ends.
+    page.mouse.move(*at(0.5, 0.3))
+    page.mouse.down()
+    page.mouse.move(*at(0.5, 0.5), steps=5)
+    page.mouse.up()
+    dragged = page.evaluate("window.studio.levels")
+    assert_allclose(dragged[0], page.evaluate(level.format(0.5 * box["height"])), atol=pixel)
+    assert dragged[1] == levels[1]
+    # A time cursor is dragged the same way, snapped to a sample.
+    page.select_option("#cursor-kind", "time")
+    page.mouse.click(*at(0.2, 0.9))
+    first = page.evaluate("window.studio.cursors[0]")
+    page.mouse.move(*at(0.2, 0.9))
+    page.mouse.down()
+    page.mouse.move(*at(0.6, 0.9), steps=5)
+    page.mouse.up()
+    moved = page.evaluate("window.studio.cursors")
+    t = page.evaluate(f"window.studio.plots.scope.posToVal({0.6 * box['width']}, 'x')")
+    assert moved[0] > first and abs(moved[0] - t) <= 2e-3 and moved[1] is None
+    # A new run: every cursor and readout of the last one goes.
+    page.click("#pause")
+    page.fill("#duration", "60")
+    page.click("#run")
+    page.wait_for_function("document.getElementById('lvl-1').textContent === '–'")
+    assert page.evaluate("window.studio.levels") == [None, None]
+    assert page.evaluate("window.studio.cursors") == [None, None]
+    for readout in ("#lvl-2", "#dlvl", "#cur-a", "#dt"):
+        assert page.inner_text(readout) == "–"
+
+
+def test_a_moving_knob_keeps_the_locus_curve_and_the_settled_design_gets_its_own(page, studio):
+    from motorloop.defaults import DEFAULT_QUESTION
+    from motorloop.studio.designview import view_locus
+
+    _open(page, studio, "designer")
+    page.wait_for_function("window.studio.stats.views >= 1 && window.studio.stats.curves >= 1")
+    before = page.evaluate("window.studio.view.locus")
+    curves = page.evaluate("window.studio.stats.curves")
+    # The z slider moving: each view has the design's roots, the curve stays the last one.
+    for value in ("1.3", "1.4"):
+        views = page.evaluate("window.studio.stats.views")
+        page.evaluate(
+            f"""() => {{ const s = document.getElementById('z');
+                        s.value = '{value}'; s.dispatchEvent(new Event('input')); }}"""
+        )
+        pending = "window.studio.view.id === window.studio.pending"
+        page.wait_for_function(f"window.studio.stats.views > {views} && {pending}")
+    moving = page.evaluate("window.studio.view")
+    assert moving["locus"]["re"] == before["re"] and moving["locus"]["k1"] == before["k1"]
+    assert moving["locus"]["poles_re"] != before["poles_re"]  # the roots follow the knob
+    assert page.evaluate("window.studio.stats.curves") == curves
+    # Let go: the settled design's own curve follows, the engine's locus of it.
+    page.dispatch_event("#z", "change")
+    page.wait_for_function(f"window.studio.stats.curves > {curves}")
+    shown = page.evaluate("window.studio.view")
+    c = shown["controller"]
+    from motorloop.controller import PIController
+
+    engine = view_locus(
+        DEFAULT_QUESTION.implementation.in_loop(studio.state.model), PIController(c["k1"], c["z"])
+    )
+    re = np.array(shown["locus"]["re"], dtype=float)
+    assert_allclose(re, engine.poles.real.T, rtol=1e-9, atol=1e-9, equal_nan=True)
+    assert_allclose(shown["locus"]["k1"], engine.values, rtol=1e-12)
+
+
+def test_a_long_time_base_draws_each_pixel_columns_extremes_so_every_peak_stays(page, studio):
+    _step_done(page, studio)
+    page.uncheck("#trigger")
+    page.select_option("#timebase", "10")
+    width = page.evaluate("window.studio.plots.scope.bbox.width / devicePixelRatio")
+    # More samples in the window than two a pixel column (the stream runs on meanwhile).
+    page.wait_for_function(f"window.studio.data.t.length > {2 * width + 200}")
+    frames = page.evaluate("window.studio.stats.frames")
+    page.wait_for_function(f"window.studio.stats.frames > {frames + 2}")
+    page.click("#pause")
+    drawn = page.evaluate("window.studio.plots.scope.data")
+    t0, t1 = drawn[0][0], drawn[0][-1]
+    held = page.evaluate(
+        f"""(() => {{ const d = window.studio.data, out = {{}};
+              const i0 = d.t.findIndex((t) => t >= {t0}), i1 = d.t.findIndex((t) => t > {t1});
+              for (const k of ['t', 'y', 'u']) out[k] = d[k].slice(i0, i1 < 0 ? undefined : i1);
+              return out; }})()"""
+    )
+    assert len(held["t"]) > 2 * width  # more samples than two a pixel column
+    assert len(drawn[0]) <= 2 * round(width) + 2  # two points a pixel column
+    # Peak detect: the least and the greatest of every channel are on screen.
+    for k, i in (("y", 1), ("u", 4)):
+        shown = [v for v in drawn[i] if v is not None]
+        assert max(shown) == max(held[k]) and min(shown) == min(held[k]), k
+    assert max(v for v in drawn[4] if v is not None) == 2.0  # the step's 2 V

@@ -148,16 +148,71 @@ const phasePlot = chart($("bode-phase"), {
       fillTo: () => { const pm = pmMarker(); return pm ? pm.line : -180; } }],
   hooks: { draw: [(u) => markers(u, "phase")], setCursor: [dataTip] },
 }, [[1, 10], [0, 0], [-180, -180], [null, null]]);
+// The step's characteristics, as sisotool marks them (the server's step.marks): on
+// r -> y the peak (overshoot), the 10 % and 90 % crossings (rise time) and the settling
+// time with its band; on r -> u the peak of u.
+function stepMarks(u, key) {
+  const mk = view && view.step.marks, mt = view && view.step.metrics;
+  if (!mk) return;
+  const g = u.ctx, dpr = devicePixelRatio, top = u.bbox.top, bottom = top + u.bbox.height;
+  // A label's row: from the top (row > 0) while the curve is low, from the bottom (row < 0)
+  // once it has risen, so no label sits on the curve or the band.
+  const vline = (t, color, label, row) => {
+    if (t === null || t < u.scales.x.min || t > u.scales.x.max) return;
+    const x = u.valToPos(t, "x", true);
+    g.strokeStyle = g.fillStyle = color; g.setLineDash([4, 3]); g.lineWidth = 1.2 * dpr;
+    g.beginPath(); g.moveTo(x, top); g.lineTo(x, bottom); g.stroke();
+    g.fillText(label, x + 4 * dpr, row > 0 ? top + (row + 1) * 13 * dpr : bottom + (row + 0.5) * 13 * dpr);
+  };
+  const dot = (t, v, color, label) => {
+    if (t === null || v === null || t < u.scales.x.min || t > u.scales.x.max) return;
+    const x = u.valToPos(t, "x", true), y = u.valToPos(v, "y", true);
+    g.setLineDash([]); g.fillStyle = color;
+    g.beginPath(); g.arc(x, y, 4 * dpr, 0, 2 * Math.PI); g.fill();
+    g.fillText(label, x + 6 * dpr, y - 6 * dpr);
+  };
+  g.save();
+  g.font = `${11 * dpr}px system-ui`; g.textAlign = "left"; g.textBaseline = "alphabetic";
+  if (key === "y") {
+    vline(mk.t10_s, "#667085", "10 %", 1);
+    vline(mk.t90_s, "#667085", `90 % (rise ${signed(1e3 * mt.rise_time_s, 3)} ms)`, -2);
+    vline(mk.settling_time_s, "#067647", `settled (2 %) ${signed(1e3 * mk.settling_time_s, 3)} ms`, -1);
+    dot(mk.peak_time_s, mk.peak_y, "#b42318", `peak: overshoot ${signed(mt.overshoot_percent, 3)} %`);
+  } else {
+    dot(mk.u_peak_time_s, mk.u_peak_v, "#b42318", `u peak ${signed(mk.u_peak_v, 4)} V`);
+  }
+  g.restore();
+}
+// r -> y and r -> u: one time axis (the cursor and the wheel's zoom move both).
+const stepX = () => ({ x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] } });  // one each: uPlot keeps state in it
+const stepCursor = { sync: { key: "step" } };
+// A drag's zoom on either moves the other's time axis too (the wheel's zooms both: zoomable).
+let linking = false;
+function linkX(u, key) {
+  if (key !== "x" || linking || !window.studio.plots) return;
+  const { stepPlot: a, stepUPlot: b } = window.studio.plots, other = u === a ? b : a;
+  if (other.scales.x.min === u.scales.x.min && other.scales.x.max === u.scales.x.max) return;
+  linking = true;
+  other.setScale("x", { min: u.scales.x.min, max: u.scales.x.max });
+  linking = false;
+}
 const stepPlot = chart($("step"), {
-  height: 220,
-  scales: { x: { time: false, range: (u, lo, hi) => u._zoom || [lo, hi] }, v: { auto: true } },
-  axes: [{}, { label: "rad/s" }, { scale: "v", side: 1, label: "u (V)", grid: { show: false } }],
+  height: 190, scales: stepX(), cursor: { ...stepCursor }, axes: [{}, { label: "y (rad/s)", size: 56 }],
   series: [{ label: "t (s)" }, { label: "y", stroke: "#1f5eff", width: 2 },
-    { label: "r", stroke: "#98a2b3", dash: [4, 4] }, { label: "u", stroke: "#f79009", scale: "v" }],
-}, [[0, 1], [0, 0], [0, 0], [0, 0]]);
-window.studio.plots = { magPlot, phasePlot, stepPlot };
+    { label: "r", stroke: "#98a2b3", dash: [4, 4] },
+    { label: "band −2 %", stroke: "#067647", width: 1, dash: [2, 3] },
+    { label: "band +2 %", stroke: "#067647", width: 1, dash: [2, 3] }],
+  hooks: { draw: [(u) => stepMarks(u, "y")], setScale: [linkX] },
+}, [[0, 1], [0, 0], [0, 0], [null, null], [null, null]]);
+const stepUPlot = chart($("step-u"), {
+  height: 150, legend: { show: false }, scales: stepX(), cursor: { ...stepCursor },
+  axes: [{ label: "t (s)" }, { label: "u (V)", size: 56 }],
+  series: [{ label: "t (s)" }, { label: "u", stroke: "#f79009", width: 2 }],
+  hooks: { draw: [(u) => stepMarks(u, "u")], setScale: [linkX] },
+}, [[0, 1], [0, 0]]);
+window.studio.plots = { magPlot, phasePlot, stepPlot, stepUPlot };
 zoomable([magPlot, phasePlot]);
-zoomable([stepPlot]);
+zoomable([stepPlot, stepUPlot]);
 
 // sisotool's handles. On the magnitude plot, the PI's zero (the ring on the curve at
 // w = z): dragged along the frequency axis, z follows the pointer; anywhere else, the
@@ -195,9 +250,11 @@ magPlot.over.addEventListener("mousedown", (e) => {
     db: magPlot.posToVal(e.offsetY, "y"), k1: Number($("k1-num").value), z: Number($("z-num").value) };
 });
 window.addEventListener("mouseup", () => {
+  const dragged = window.studio.drag && (grab || locusGrab);
   if (grab || locusGrab) remember();
   grab = null; frozenY = null;
   if (locusGrab) { locusGrab = null; if (view) showView(view); }  // the locus' own limits again
+  if (dragged) requestView();  // settled: the root locus' curve follows
 });
 magPlot.over.addEventListener("mousemove", (e) => {
   if (!grab || !(e.buttons & 1)) return;
@@ -205,7 +262,7 @@ magPlot.over.addEventListener("mousemove", (e) => {
   window.studio.drag = { mode: grab.mode, from: [grab.w, grab.db], to: [w, db], k1: grab.k1, z: grab.z };
   if (grab.mode === "zero") setController(grab.k1, clamp(w, DESIGN_Z));
   else setController(clamp(grab.k1 * 10 ** ((db - grab.db) / 20), DESIGN_K1), grab.z);
-  requestView();
+  requestView(true);
 });
 
 // The locus point nearest (px, py), CSS px: the gain there, log-interpolated along the
@@ -239,7 +296,7 @@ $("locus").addEventListener("mousemove", (e) => {
   if (k1 === null) return;
   window.studio.drag = { mode: "locus", k1 };
   setController(clamp(k1, DESIGN_K1), locusGrab.z);
-  requestView();
+  requestView(true);
 });
 
 // The design history: each design the student settled on (a slider let go, a number
@@ -345,7 +402,7 @@ function showMissing(text) {
   for (const id of ["pm", "gm", "wc", "dm", "stable"]) setText($(id), "–");
   fillRows($("checks").tBodies[0], []);
   showMetrics($("metrics"), null);
-  for (const plot of [magPlot, phasePlot, stepPlot]) plot.setData(plot.data.map(() => []));
+  for (const plot of [magPlot, phasePlot, stepPlot, stepUPlot]) plot.setData(plot.data.map(() => []));
   for (const id of ["nyquist", "locus"]) xyPlot($(id), [], { limits: [-1, 1, -1, 1] });
 }
 function showModelEntry(model) {
@@ -355,18 +412,23 @@ function showModelEntry(model) {
   setField($("model-delay"), fmt(model.delay_s, 6));
 }
 
-function requestView() {
+// live: a slider or a drag still moving; the server then leaves the root locus' curve
+// as it was (the costliest figure), and sends it after the settled request at the end.
+let liveInput = false;
+function requestView(live = false) {
   const lacking = missing();
   showMissing(lacking);
   if (lacking) return;
   requestId += 1;
   window.studio.pending = requestId;
+  liveInput = live;  // the latest input's, as the request that goes is the latest
   if (inFlight && performance.now() - inFlight.at < 2000) { inFlight.queued = true; return; }
   sendView();
 }
 function sendView() {
   inFlight = { id: requestId, at: performance.now(), queued: false, then: inFlight && inFlight.then };
-  api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(), specs: specs() });
+  api.send({ type: "view", id: requestId, k1: Number($("k1-num").value), z: Number($("z-num").value), ...controllerFields(),
+    specs: specs(), input: liveInput ? "live" : "settled" });
 }
 function answered(id) {  // the request in flight is answered (or refused): send the latest
   if (!inFlight || inFlight.id !== id) return;
@@ -415,21 +477,32 @@ function showView(message) {
   magPlot.setData([b.w, b.mag_db, barrier, b.w.map(() => 0), same ? pinned.mag_db : b.w.map(() => null),
     b.w.map(() => gmBound)]);
   phasePlot.setData([b.w, b.phase_deg, b.w.map(() => -180), b.w.map(() => pmAt)]);
-  stepPlot.setData([s.t, s.y, s.r, s.u]);
-  for (const plot of [magPlot, phasePlot, stepPlot]) keepZoom(plot);
+  const mk = s.marks;
+  stepPlot.setData([s.t, s.y, s.r, s.t.map(() => mk.band_lo), s.t.map(() => mk.band_hi)]);
+  stepUPlot.setData([s.t, s.u]);
+  for (const plot of [magPlot, phasePlot, stepPlot, stepUPlot]) keepZoom(plot);
   xyPlot($("nyquist"), [
     UNIT_CIRCLE,
     { x: message.nyquist.re, y: message.nyquist.im, color: "#1f5eff", width: 2 },
     { x: message.nyquist.re, y: message.nyquist.im.map((v) => (v === null ? null : -v)), color: "#84adff", width: 1 },
     { x: [-1], y: [0], color: "#b42318", points: "x" },
   ], { limits: [-2.5, 1.5, -2.2, 2.2], equal: true, xlabel: "Re L" });
+  drawLocus(lc);
+  window.studio.stats.views += 1;
+}
+
+// The root locus: its curve (the dots of every gain) from the last message that had one
+// (a live view has none: the knob is still moving), the design's roots from this view.
+let curve = null;
+function drawLocus(lc) {
+  if (lc.k1 !== null) curve = { k1: lc.k1, re: lc.re, im: lc.im };
+  else Object.assign(lc, curve || { k1: [], re: [], im: [] });
   xyPlot($("locus"), [
     ...lc.re.map((re, i) => ({ x: re, y: lc.im[i], color: "#84adff", points: "dot", radius: 1.5 })),
     { x: lc.open_loop_poles, y: lc.open_loop_poles_im, color: "#1d2433", points: "x" },
     { x: lc.open_loop_zeros, y: lc.open_loop_zeros_im, color: "#1d2433", points: "dot", radius: 5, hollow: true },
     { x: lc.poles_re, y: lc.poles_im, color: "#b42318", points: "dot", radius: 5 },
   ], { xlabel: "Re s", limits: locusGrab ? locusGrab.limits : undefined });
-  window.studio.stats.views += 1;
 }
 
 const api = connect("designer", {
@@ -466,6 +539,13 @@ const api = connect("designer", {
       : [span(message.conflicting.length ? "infeasible" : "not applied", "fail"),
         message.conflicting.length ? `: conflict ${message.conflicting.join(" + ")}. ${message.message}` : `: ${message.message}`]));
   },
+  locus(message) {  // the curve of a settled view, when it is still the design shown
+    if (!view || !sameDesign(view.controller, message.controller)) return;
+    view.locus = { ...view.locus, k1: message.locus.k1, re: message.locus.re, im: message.locus.im };
+    window.studio.view = view;
+    drawLocus(view.locus);
+    window.studio.stats.curves = (window.studio.stats.curves || 0) + 1;
+  },
   model(message) { showModelEntry(message.model); requestView(); },
   error(message) {
     if (message.request === "view" && inFlight) answered(inFlight.id);
@@ -475,8 +555,8 @@ const api = connect("designer", {
 window.studio.api = api;
 
 for (const name of ["k1", "z"]) {
-  $(name).addEventListener("input", () => { $(`${name}-num`).value = fmt(10 ** Number($(name).value), 6); requestView(); });
-  $(name).addEventListener("change", remember);  // the slider let go
+  $(name).addEventListener("input", () => { $(`${name}-num`).value = fmt(10 ** Number($(name).value), 6); requestView(true); });
+  $(name).addEventListener("change", () => { requestView(); remember(); });  // the slider let go: settled
   $(`${name}-num`).addEventListener("change", () => { $(name).value = Math.log10(Number($(`${name}-num`).value)); requestView(); remember(); });
 }
 $("kind").addEventListener("change", () => { setKind($("kind").value); requestView(); remember(); });
