@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from motorloop.controller import PIController
-from motorloop.loop import PlantKind
+from motorloop.loop import ControllerKind, PlantKind
 from motorloop.model import FirstOrderPlant
 from motorloop.reports.content import (
     LoopBodeData,
@@ -97,7 +97,7 @@ def plant_bode_data(plant: FirstOrderPlant, rows: Sequence[Table1Row]) -> PlantB
 
 
 def _loop(
-    plant: PlantKind, pi: PIController, w: np.ndarray, delay_s: float | None = None
+    plant: PlantKind, pi: ControllerKind, w: np.ndarray, delay_s: float | None = None
 ) -> tuple[np.ndarray, ...]:
     """Return |L(jw)| and its unwrapped phase in rad; ``delay_s`` the loop's (default the plant's).
 
@@ -107,7 +107,7 @@ def _loop(
     from motorloop.derivation import compiled as c
 
     tau = float(getattr(plant, "delay_s", 0.0)) if delay_s is None else delay_s
-    if isinstance(plant, FirstOrderPlant):
+    if isinstance(plant, FirstOrderPlant) and isinstance(pi, PIController):
         mag = c.loop_magnitude(plant.k0, plant.a, pi.k1, pi.z, w, m=c.NUMPY)
         phase = c.loop_phase(plant.k0, plant.a, pi.k1, pi.z, w, tau, m=c.NUMPY)
         return np.asarray(mag, dtype=float), np.asarray(phase, dtype=float)
@@ -120,7 +120,7 @@ def _loop(
 
 def loop_bode_data(
     plant: PlantKind,
-    pi: PIController,
+    pi: ControllerKind,
     specs: Specs,
     *,
     loop_delay_s: float | None = None,
@@ -169,7 +169,7 @@ def loop_bode_data(
 
 def nyquist_data(
     plant: PlantKind,
-    pi: PIController,
+    pi: ControllerKind,
     *,
     phase_margin_deg: float = math.nan,
     loop_delay_s: float | None = None,

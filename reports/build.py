@@ -23,6 +23,7 @@ from motorloop.fileio import write_bytes_atomic, write_text_atomic
 from motorloop.plain import named
 from motorloop.reports import layout
 from motorloop.reports.content import SECTIONS, ReportContent
+from motorloop.reports.content_pid import PIDSummary
 from motorloop.reports.reproduce import SCRIPT
 
 __all__ = [
@@ -67,6 +68,7 @@ def _drawers() -> dict[str, Callable[[Any], Any]]:
     from motorloop.reports import figures_freq as ff
     from motorloop.reports import figures_locus as fl
     from motorloop.reports import figures_time as ft
+    from motorloop.reports.figures_pid import pid_step_figure
     from motorloop.reports.figures_sketch import sketch_figure
 
     return {
@@ -77,6 +79,7 @@ def _drawers() -> dict[str, Callable[[Any], Any]]:
         "closed_loop": ft.closed_loop_figure,
         "sweep": ft.sweep_figure,
         "delay": ft.delay_figure,
+        "pid_step": pid_step_figure,
         "sketch": sketch_figure,
         "locus": fl.locus_figure,
     }
@@ -191,6 +194,8 @@ def _summary(content: ReportContent, files: tuple[str, ...], pages: int) -> dict
             **_tables(content),
             "controller": None
             if controller is None
+            else _pid_json(controller)
+            if isinstance(controller, PIDSummary)
             else {
                 "k1": controller.k1,
                 "z": controller.z,
@@ -202,6 +207,30 @@ def _summary(content: ReportContent, files: tuple[str, ...], pages: int) -> dict
             },
         }
     )
+
+
+def _pid_json(k: PIDSummary) -> dict[str, Any]:
+    """Return report.json's record of a PID: its gains, its kernel, the PI beside it."""
+    step = k.step
+    return {
+        "kind": "PIDController",
+        **named(k, "kp", "ki", "kd", "tf", "sample_period_s", "method", "c0", "c1", "ad", "bd"),
+        **named(k, "objective", "kept_pi", "pi_note"),
+        "binding": list(k.binding),
+        "pi": {"k1": k.pi_k1, "z": k.pi_z, "binding": list(k.pi_binding)},
+        "comparison": {r.key: {"pi": r.pi, "pid": r.pid, "unit": r.unit} for r in k.comparison},
+        "step": None
+        if step is None
+        else named(
+            step,
+            "reference_rad_s",
+            "pid_overshoot_percent",
+            "pid_settling_time_s",
+            "pi_overshoot_percent",
+            "pi_settling_time_s",
+            "loop_text",
+        ),
+    }
 
 
 #: The numbers of a sweep case (a row of the 4.5 table) in report.json.

@@ -19,6 +19,7 @@ import numpy as np
 
 from motorloop.errors import ReportError
 from motorloop.reports._checks import arrays as _arrays
+from motorloop.reports.content_pid import PIDSummary
 from motorloop.reports.content_time import (
     ClosedLoopRun,
     DelayCase,
@@ -461,8 +462,8 @@ class ReportContent:
     """The k1/z study (4.5)."""
     delay: DelayData | None = None
     """The delay study (4.6)."""
-    controller: ControllerSummary | None = None
-    """The final controller."""
+    controller: ControllerSummary | PIDSummary | None = None
+    """The final controller: the lab's PI, or the PID a project asked for."""
     design_model: DesignModel | None = None
     """The second-order model designed on, or None for a design on the first order."""
     uncertainty: UncertaintyData | None = None

@@ -113,6 +113,13 @@ def _run_on(project: Any) -> str:
     )
 
 
+def _and_pid(project: Any) -> str:
+    """Say that the project asks for a PID beside the lab's PI (``[design] controller``)."""
+    if getattr(project, "controller", "pi") != "pid":
+        return ""
+    return " and, as the project asks, a PID with a filtered derivative on the same specs"
+
+
 def _intro(project: Any) -> tuple[Paragraph, ...]:
     g = Math(sp.Eq(sym("G"), k0 * a / (sym("s") + a)))
     aims = para(
@@ -120,7 +127,7 @@ def _intro(project: Any) -> tuple[Paragraph, ...]:
         "motor and its load gear (chapter 2), identifies the first-order model ",
         g,
         f" from {_identified_from(project)} (chapter 3), and designs a PI speed "
-        f"controller by loop shaping, {_run_on(project)}"
+        f"controller by loop shaping{_and_pid(project)}, {_run_on(project)}"
         + (" (chapter 4)." if _simulated(project) else "."),
     )
     if project.motor is not None:

@@ -221,6 +221,11 @@ def _controller(k: Any) -> list[Block]:
     """Return the controller: its law with its gains, and the difference equation it runs."""
     import sympy as sp
 
+    from motorloop.reports.content_pid import PIDSummary
+
+    if isinstance(k, PIDSummary):
+        return _pid_controller(k)
+
     from motorloop.reports.prose import sym
 
     q0, q1 = k.difference_gains
@@ -233,6 +238,18 @@ def _controller(k: Any) -> list[Block]:
     terms = (sp.Mul(sp.Float(q), e(n - lag), evaluate=False) for lag, q in enumerate((q0, q1)))
     step = sp.Eq(u(n), sp.Add(u(n - 1), *terms, evaluate=False), evaluate=False)
     return [_lead(tables.controller_text(k)), Equation(continuous), Equation(step)]
+
+
+def _pid_controller(k: Any) -> list[Block]:
+    """Return the PID: its law, the kernel's updates, the PI-versus-PID table, its step."""
+    from motorloop.reports import tables_pid
+
+    out: list[Block] = [_lead(tables_pid.pid_lead(k)), Equation(tables_pid.pid_law(k))]
+    out += [Equation(e) for e in tables_pid.pid_difference_equations(k)]
+    if k.comparison:
+        table = tables_pid.pid_comparison_table(k)
+        out.append(_table("pid_comparison", table, text_columns=(0,)))
+    return [*out, Figure("pid_step")]
 
 
 def _appendix(value: Any) -> list[Block]:

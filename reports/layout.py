@@ -14,6 +14,7 @@ from typing import Any
 import sympy as sp
 
 from motorloop.reports.content import SECTIONS, Identification, ReportContent
+from motorloop.reports.content_pid import PIDSummary
 from motorloop.reports.prose import Math, Paragraph, para, sym
 
 __all__ = [
@@ -112,6 +113,11 @@ FIGURES: dict[str, tuple[str, str]] = {
         "delay",
         "The step responses with a loop delay are drawn beside the speed/delay trade-off.",
     ),
+    "pid_step": (
+        "controller.step",
+        "The sampled loop's reference step with the PID (solid) is drawn against the PI "
+        "optimum's (dashed), for the speed and the actuation.",
+    ),
     "sketch": (
         "plant_bode",
         "The asymptotic Bode diagram of question 3.2 draws the straight lines of the "
@@ -129,6 +135,8 @@ TABLE_CAPTIONS: dict[str, str] = {
     "run by run.",
     "sweep": "Each controller of the k1 and z sweeps has its step metrics; the flags mark the "
     "rows that fail a spec or saturate.",
+    "pid_comparison": "The PID is set beside the PI optimum on the same specs: the objective, "
+    "the margins of the loop with its implementation delay, and the costs.",
 }
 #: Outline key -> the figure drawn right after that item and its discussion (an item
 #: whose own renderer draws no figure, such as a derivation).
@@ -269,6 +277,26 @@ def spec_verdict(rows: Any) -> tuple[int, list[str]]:
     return len(specs), [r.spec for r in specs if not r.passed]
 
 
+def _pid_summary(k: PIDSummary) -> Paragraph:
+    """Return the summary's controller sentence for a PID."""
+    s = sym("s")
+    law = sp.Add(sym("k_p"), sym("k_i") / s, sym("k_d") * s / (sym("t_f") * s + 1), evaluate=False)
+    kept = " (no PID beats the PI optimum here: kd = 0)" if k.kept_pi else ""
+    return para(
+        "Controller (a PID, as the project asks): ",
+        Math(sp.Eq(sp.Function("K")(s), law, evaluate=False)),
+        " with ",
+        *value_of("k_p", k.kp, "V s/rad,"),
+        " ",
+        *value_of("k_i", k.ki, "V/rad,"),
+        " ",
+        *value_of("k_d", k.kd, "V s²/rad"),
+        " and ",
+        *value_of("t_f", 1e3 * k.tf, "ms"),
+        f"{kept}.",
+    )
+
+
 def summary_paragraphs(content: ReportContent) -> list[Paragraph]:
     """Return the report's opening summary, one sentence (with inline math) per result."""
     from motorloop.derivation.symbols import CONTROLLER_TF, PLANT_TF
@@ -308,7 +336,9 @@ def summary_paragraphs(content: ReportContent) -> list[Paragraph]:
                 f"{d.why}."
             )
         )
-    if content.controller:
+    if isinstance(content.controller, PIDSummary):
+        lines.append(_pid_summary(content.controller))
+    elif content.controller:
         k = content.controller
         law = Math(sp.Eq(sp.Function("K")(sym("s")), CONTROLLER_TF, evaluate=False))
         gains = (value_of("k_1", k.k1, "V/rad"), value_of("z", k.z, "rad/s"))

@@ -105,9 +105,37 @@ def _pairs_table1(report: Repro, ran: Repro) -> Iterator[Pair]:
                        row[key], points[key][i], _P4)  # fmt: skip
 
 
+def _pairs_pid(k: Repro, ran: Repro) -> Iterator[Pair]:
+    """Pair the PID's gains, its PI and the objectives with ``design --controller pid``'s."""
+    pid, src = ran["design_pid"], f"{REPRO_FOLDER}/design_pid.json"
+    for key in ("kp", "ki", "kd", "tf"):
+        yield Pair(f"controller.{key}", f"{src} {key}", k[key], pid[key], SOLVER_RTOL)
+    over = pid.get("over_pi")
+    if over is None:
+        return
+    for key in ("k1", "z"):
+        yield Pair(f"controller.pi.{key}", f"{src} over_pi.pi.{key}", k["pi"][key],
+                   over["pi"][key], SOLVER_RTOL)  # fmt: skip
+    rows = k.get("comparison") or {}
+    for side, key in (("pi", "pi_objective"), ("pid", "pid_objective")):
+        if "objective" in rows:
+            yield Pair(f"controller.comparison.objective.{side}", f"{src} over_pi.{key}",
+                       rows["objective"][side], over[key], SOLVER_RTOL)  # fmt: skip
+    for side, key in (("pi", "pi_hf_gain_db"), ("pid", "pid_hf_gain_db")):
+        if "hf_gain_db" in rows:
+            yield Pair(f"controller.comparison.hf_gain_db.{side}", f"{src} over_pi.{key}",
+                       rows["hf_gain_db"][side], over[key], _P4)  # fmt: skip
+    for side, key in (("pi", "pi_control_peak_v"), ("pid", "pid_control_peak_v")):
+        if "control_peak_v" in rows:
+            yield Pair(f"controller.comparison.control_peak_v.{side}", f"{src} over_pi.{key}",
+                       rows["control_peak_v"][side], over[key], _P4)  # fmt: skip
+
+
 def _pairs_loop(report: Repro, ran: Repro) -> Iterator[Pair]:
     k = report.get("controller")
-    if k is not None and "design" in ran:
+    if k is not None and k.get("kind") == "PIDController" and "design_pid" in ran:
+        yield from _pairs_pid(k, ran)
+    elif k is not None and "design" in ran:
         for key in ("k1", "z"):
             yield Pair(f"controller.{key}", f"{REPRO_FOLDER}/design.json {key}", k[key],
                        ran["design"][key], SOLVER_RTOL)  # fmt: skip

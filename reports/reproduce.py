@@ -39,6 +39,8 @@ __all__ = [
 REPRO_FOLDER = "repro"
 #: The script's name in the output folder.
 SCRIPT = "reproduce.sh"
+#: The design file of the PID a report recommends (``[design] controller = "pid"``).
+PID_DESIGN_FILE = "design_pid.json"
 #: The columns of a saved closed-loop log (4.4's bench runs, 4.5's plant runs).
 RUN_LOG_COLUMNS = ("time_s", "reference_rad_s", "speed_rad_s", "voltage_v")
 #: The bench's staircase (the static map of chapter 3), as the bench wrote it.
@@ -264,6 +266,10 @@ class ReproInputs:
     design, the loop's margins and the verification are then that model's."""
     full_design_flags: tuple[str, ...] = ()
     """Flags the design on :attr:`full_model` adds (a motor file's implementation delay)."""
+    pid: bool = False
+    """Whether the report recommends a PID (``[design] controller = "pid"``), saved as
+    :data:`PID_DESIGN_FILE`: its design, margins and verification are then the PID's, and
+    4.5 and 4.6 the PI's (the ``design`` command's)."""
 
 
 def _identify(r: ReproInputs) -> list[Command]:
@@ -416,6 +422,8 @@ def appendix_commands(r: ReproInputs) -> tuple[Command, ...]:
     """
     t = r.sample_period_s
     commands = _identify(r)
+    if r.pid:
+        return (*commands, *_pid(r))
     if r.full_model:
         return (*commands, *_full(r))
     commands += [
@@ -525,6 +533,42 @@ def _full(r: ReproInputs) -> list[Command]:
             check=True,
         ),
     ]
+
+
+def _pid(r: ReproInputs) -> list[Command]:
+    """Return the commands of a report that recommends a PID.
+
+    The PI (``design``: 4.5's and 4.6's controller), the PID by ``design --controller
+    pid`` on the same model and flags, the PID loop's margins from the model file and
+    :data:`PID_DESIGN_FILE` (continuous with the implementation delay, and sampled), the
+    PI's delay margin for 4.6, the studies, and the PID's verification over the box.
+    """
+    model = r.full_model or "model.json"
+    flags = (*r.design_flags, *r.full_design_flags)
+    files = ("--model", model, "--design", PID_DESIGN_FILE)
+    sampled = ("--sample-time", number(r.sample_period_s),
+               "--computation-delay", number(r.computation_delay_s))  # fmt: skip
+    box = () if r.full_model else ("--uncertainty", "model.json")
+    return [
+        Command("design", ("design", "--model", model, *flags),
+                f"The lab's PI (4.5 and 4.6 study it), from {model}."),
+        Command("design_pid", ("design", "--model", model, "--controller", "pid", *flags),
+                "The PID the report recommends, with the PI optimum it is compared with: "
+                "the controller section's gains and table."),
+        Command("margins", ("margins", *files),
+                "The summary, the loop's Bode and Nyquist diagrams: the PID loop's phase and "
+                "gain margins and crossover, with the implementation delay."),
+        Command("margins_sampled", ("margins", *files, *sampled),
+                "Compliance table: phase and delay margins of the sampled PID loop "
+                "(Tustin, one sample late)."),
+        Command("margins_first_order", _loop(r, r.delay_s + r.implementation_delay_s),
+                "4.6's delay study and design.m: the lab's PI on the first-order model, "
+                "with the implementation delay."),
+        *_sweep(r),
+        Command("verify", ("verify", *files, *box),
+                "Compliance table: every spec of the PID, worst over the uncertainty set, "
+                "with the design file's implementation delay.", check=True),
+    ]  # fmt: skip
 
 
 #: The flags whose long numbers repeat between commands: named once in the listing.

@@ -249,11 +249,18 @@ def saved_files(project: Project, facts: RunFacts) -> Appendix:
         corners=() if inputs.box is None or inputs.full is not None else inputs.box.corners(),
         full_model=full_file,
         full_design_flags=full_flags,
+        pid=facts.done.pid is not None,
     )
+    if repro.pid:
+        repro = replace(repro, corners=())  # the corner margins are the PI's: not shown
     files.update(_run_logs(facts))
     saved = {Path(p).name: p for p in files}
     files[MODEL_FILE] = _json(model_file_document(facts.result, log_paths=saved))
     files[DESIGN_FILE] = _json(design_file_document(facts.result))
+    if facts.done.pid is not None:
+        from motorloop.reports.reproduce import PID_DESIGN_FILE
+
+        files[PID_DESIGN_FILE] = _json(facts.done.pid.to_document(implementation_delay=impl))
     script = design_script(plant, controller, specs, implementation_delay_s=impl.total_s)
     files["design.m"] = script.encode()
     margins = _loop_margins(facts)

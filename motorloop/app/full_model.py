@@ -35,6 +35,7 @@ __all__ = [
     "design_on_full",
     "design_model",
     "full_rows",
+    "loop_sampled_rows",
     "first_order_on_full",
     "first_order_rows",
     "full_design_facts",
@@ -161,20 +162,26 @@ def _where(inputs: DesignInputs, what: str) -> str:
     return f"{what}; {impl * 1e3:.4g} ms implementation delay" if impl else what
 
 
-def _sampled_rows(inputs: DesignInputs, controller: Any) -> list[SpecRow]:
-    """PM and delay margin of the exact sampled loop on the full model (as for the first order)."""
+def loop_sampled_rows(inputs: DesignInputs, controller: Any, name: str) -> list[SpecRow]:
+    """PM and delay margin of the exact sampled loop on the design's plant (``name``).
+
+    The plant is :meth:`DesignInputs.loop`'s (the full model, or the first order), any
+    controller kind; the continuous loop with the implementation delay beside.
+    """
     from motorloop.app.compliance import sampled_rows
     from motorloop.loop import Loop, Sampling
     from motorloop.verify.loop_engine import loop_margins, sampled_loop
     from motorloop.verify.sampled import discrete_margins
 
-    full, impl = inputs.full, inputs.implementation
-    assert full is not None  # noqa: S101 - the caller's branch
+    impl = inputs.implementation
     t = impl.sample_period_s
     sampling = Sampling(t, computation_samples=round(impl.computation_s / t))
-    sampled = discrete_margins(sampled_loop(Loop(full.plant, controller, sampling=sampling)))
-    continuous = loop_margins(inputs.loop(controller))
-    period = f"{full.name}, T = {t * 1e3:g} ms, Tustin, one sample late"
+    continuous_loop = inputs.loop(controller)
+    sampled = discrete_margins(
+        sampled_loop(Loop(continuous_loop.plant, controller, sampling=sampling))
+    )
+    continuous = loop_margins(continuous_loop)
+    period = f"{name}, T = {t * 1e3:g} ms, Tustin, one sample late"
     return sampled_rows(sampled, continuous, period, "continuous")
 
 
@@ -195,7 +202,7 @@ def full_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...
     rows = [
         steady_state_row(loop.coefficients()),
         *check_rows(verification.checks, _where(inputs, f"nominal {full.name}")),
-        *_sampled_rows(inputs, controller),
+        *loop_sampled_rows(inputs, controller, full.name),
     ]
     return tuple(rows), verification
 

@@ -415,14 +415,38 @@ def discussion(
     ``fields`` are the run stage's report fields (``closed_loop``, ``sweep``, ``delay``);
     ``design`` the design stage's function (see :func:`lab_sequence`).
     """
+    if result.design is None or result.verification is None:
+        return {}
+    if result.design.pid is not None:
+        return _with_pid(project, result, _pi_discussion(project, result, fields, design))
+    return _pi_discussion(project, result, fields, design)
+
+
+def _with_pid(
+    project: Project, result: PipelineResult, chapter: dict[str, tuple[Paragraph, ...]]
+) -> dict[str, tuple[Paragraph, ...]]:
+    """Return chapter 4 with the PID's 4.1 note and conclusion (the PI's studies kept)."""
+    from motorloop.app.pid_report import pid_summary
+    from motorloop.reports.discussion_pid import pid_chapter
+    from motorloop.reports.layout import spec_verdict
+
+    done, verified = result.need_design("run"), result.verification
+    summary = pid_summary(done.inputs, done.pid, project.experiments.reference_rad_s)
+    rows = () if verified is None else verified.rows
+    return pid_chapter(chapter, summary, spec_verdict(rows))
+
+
+def _pi_discussion(
+    project: Project, result: PipelineResult, fields: Any, design: Any
+) -> dict[str, tuple[Paragraph, ...]]:
+    """Return chapter 4's paragraphs of the lab's PI (:func:`discussion`'s)."""
+    assert result.design is not None and result.verification is not None  # noqa: S101 - discussion's
     from motorloop.errors import MotorloopError
     from motorloop.reports import discussion_design as text
     from motorloop.reports import discussion_runs as runs
 
-    if result.design is None or result.verification is None:
-        return {}
     if result.design.inputs.full is not None:
-        first = replace(result.design, inputs=result.design.inputs.first_order())
+        first = replace(result.design, inputs=result.design.inputs.first_order(), pid=None)
         chapter = discussion(project, replace(result, design=first), fields, design)
         return full_discussion(result, chapter)
     inputs, pi = result.design.inputs, result.design.controller

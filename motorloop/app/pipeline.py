@@ -20,6 +20,7 @@ from typing import Any
 
 from motorloop.app import compliance, identification, studies, uncertainty
 from motorloop.app.datachecks import data_warnings, operating_point, range_warning
+from motorloop.app.pid_report import pid_summary
 from motorloop.app.project import Project
 from motorloop.app.results import (
     DesignInputs,
@@ -193,23 +194,27 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
 
     inputs = design_inputs(project, result.need_model("design"))
     design = design_for(inputs)
-    controller, impl = design.controller, inputs.implementation
+    pid = _pid_for(project, inputs)
+    impl = inputs.implementation
+    # A project asking for a PID: its figures, the design the report recommends.
+    controller = design.controller if pid is None else pid.controller
     plant: PlantKind = inputs.loop_plant
-    # The plots carry the independent verifier's margins, not the optimiser's own: of
-    # the loop with its implementation delay, and of K G without it, both reproducible.
-    checked: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.loop_plant))
-    free: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.nominal))
     out: dict[str, Any] = {}
     delay: float | None = None
-    if inputs.full is not None:
-        from dataclasses import replace as with_field
-
-        from motorloop.app.full_model import design_model
+    if inputs.full is None and pid is None:
+        # The plots carry the independent verifier's margins, not the optimiser's own: of
+        # the loop with its implementation delay, and of K G without it, both reproducible.
+        checked: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.loop_plant))
+        free: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.nominal))
+    else:
         from motorloop.verify.loop_engine import loop_margins
 
         loop = inputs.loop(controller)
         checked = loop_margins(loop)
-        free = loop_margins(with_field(loop, implementation=None))
+        free = loop_margins(replace(loop, implementation=None))
+    if inputs.full is not None:
+        from motorloop.app.full_model import design_model
+
         plant, delay = inputs.full.plant, loop.delay_s
         out["design_model"] = design_model(inputs.full)
         from motorloop.reports.discussion_full import full_derivation_note
@@ -240,10 +245,26 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
             plant, controller, phase_margin_deg=checked.phase_margin_deg, loop_delay_s=delay
         ),
         "controller": ControllerSummary(
-            controller.k1, controller.z, inputs.implementation.sample_period_s
-        ),
+            design.controller.k1, design.controller.z, inputs.implementation.sample_period_s
+        )
+        if pid is None
+        else pid_summary(inputs, pid, project.experiments.reference_rad_s),
     }
-    return StageOutput(out, replace(result, design=DesignOutcome(inputs, design)))
+    if pid is not None:
+        from motorloop.reports.discussion_pid import pid_discussion
+
+        paragraphs = pid_discussion(out["controller"], project.specs)
+        out["discussion"] = {**out.get("discussion", {}), "controller": paragraphs}
+    return StageOutput(out, replace(result, design=DesignOutcome(inputs, design, pid)))
+
+
+def _pid_for(project: Project, inputs: DesignInputs) -> Any:
+    """Return the PID design when the project asks for one (``[design] controller``), else None."""
+    if project.controller != "pid":
+        return None
+    from motorloop.app.pid_report import design_pid_for
+
+    return design_pid_for(inputs)
 
 
 def _db(gain: float) -> float:
@@ -255,6 +276,8 @@ def _verify(project: Project, result: PipelineResult) -> StageOutput:
 
     model, done = result.need_model("verify"), result.need_design("verify")
     inputs = done.inputs
+    if done.pid is not None:
+        return _verify_pid(model, done, result)
     if inputs.full is not None:
         return _verify_full(model, done, result)
     report = verify_design(
@@ -298,6 +321,16 @@ def _verify_full(
     }
     verified = VerificationOutcome(verification, rows, first_order=alternative)
     return StageOutput(out, replace(result, verification=verified))
+
+
+def _verify_pid(model: IdentifiedModel, done: DesignOutcome, result: PipelineResult) -> StageOutput:
+    """Verify the PID the project asked for: every spec by the Loop engine, over the box."""
+    from motorloop.app.pid_report import pid_rows
+
+    inputs, pid = done.inputs, done.recommended
+    rows, verification = pid_rows(inputs, pid)
+    verified = VerificationOutcome(verification, rows)
+    return StageOutput({"compliance": rows}, replace(result, verification=verified))
 
 
 def _not_designed_on(model: IdentifiedModel, inputs: DesignInputs) -> Any:

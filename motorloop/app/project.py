@@ -15,7 +15,7 @@ import tomllib
 from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from motorloop.app.project_data import DataFile, column_selector, read_data_file, unit_name
 from motorloop.errors import MotorloopError, ProjectError
@@ -24,9 +24,11 @@ from motorloop.identify.units import UNITS, UnitMap
 from motorloop.model import MotorParameters
 from motorloop.specs import Specs
 
-__all__ = ["Experiments", "Project", "load_project", "template_text"]
+__all__ = ["CONTROLLER_KINDS", "Experiments", "Project", "load_project", "template_text"]
 
-_TOP = {"project", "report", "plant", "motor", "data", "specs", "experiments"}
+_TOP = {"project", "report", "plant", "motor", "data", "specs", "experiments", "design"}
+#: The controller kinds ``[design] controller`` may ask for.
+CONTROLLER_KINDS = ("pi", "pid")
 _URL = re.compile(r"^[a-z][a-z0-9+.-]*://\S*$")
 
 
@@ -78,6 +80,8 @@ class Project:
     """The experiments to run."""
     group: str = ""
     """The authors' group or lab section ([report] group; empty: none)."""
+    controller: Literal["pi", "pid"] = "pi"
+    """The controller the report designs and recommends ([design] controller)."""
 
 
 def template_text() -> str:
@@ -309,6 +313,21 @@ def _experiments(root: _Reader) -> Experiments:
     )
 
 
+def _controller(root: _Reader) -> Literal["pi", "pid"]:
+    """Return ``[design] controller``: "pi" (the lab's, the default) or "pid"."""
+    design = root.sub("design")
+    if design is None:
+        return "pi"
+    design.only({"controller"})
+    kind = design.table.get("controller", "pi")
+    if kind == "pid":
+        return "pid"
+    if kind != "pi":
+        allowed = " or ".join(f'"{k}"' for k in CONTROLLER_KINDS)
+        raise design.error("controller", f"= {kind!r} is not a controller kind", f"use {allowed}")
+    return "pi"
+
+
 def _check_plant_url(plant: _Reader, url: str) -> None:
     """Check the URL as ``experiment --plant`` does: scheme, options, voltage limit."""
     from motorloop.errors import ParameterError
@@ -370,7 +389,7 @@ def load_project(path: str | Path) -> Project:
             'write e.g. url = "sim://lab-motor" or "serial:///dev/ttyACM0"',
         )
     _check_plant_url(plant, url)
-    specs, experiments = _specs(root), _experiments(root)
+    specs, experiments, controller = _specs(root), _experiments(root), _controller(root)
     motor = _motor(root)
     step, sines = _data(root, file.parent)
     if motor is None and step is None and not sines:
@@ -395,4 +414,5 @@ def load_project(path: str | Path) -> Project:
         specs=specs,
         experiments=experiments,
         group=group.strip(),
+        controller=controller,
     )

@@ -253,6 +253,14 @@ class DesignOutcome:
     """The design inputs."""
     design: Any
     """The :class:`~motorloop.optimize.PIDesign` (or a frequency-grid design)."""
+    pid: Any = None
+    """The :class:`~motorloop.optimize.pid_result.PIDDesign` a project asking for a PID
+    gets on the same inputs, the design the report recommends; None for the lab's PI."""
+
+    @property
+    def recommended(self) -> Any:
+        """The controller the report recommends and judges: the PID when there is one."""
+        return self.controller if self.pid is None else self.pid.controller
 
     @property
     def controller(self) -> PIController:
