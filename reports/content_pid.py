@@ -122,6 +122,8 @@ class PIDSummary:
     """Why there is no PI to compare with, else ''."""
     status: str = ""
     """The synthesis' status (IPOPT's, and the PID solve's when the PI was kept)."""
+    judged_on: str = "over the box"
+    """Where the compliance table judges it: ``"over the box"`` or on a nominal model."""
     step: PIDStep | None = None
     """The sampled loop's step, PID and PI."""
 

@@ -27,7 +27,7 @@ _SHORT = {
     "gm": "GM",
     "hf": "requisite iv",
     "delay": "the delay spec",
-    "kp_bound": "kp at its lower bound (an integral-derivative controller, in effect)",
+    "kp_bound": "kp at its lower bound",
 }
 
 
@@ -80,6 +80,8 @@ def _answers(k: PIDSummary, specs: Specs) -> Paragraph:
     text = f"Binding at the PID: {_names(k.binding)}"
     if k.comparison:
         text += f" (at the PI optimum: {_names(k.pi_binding)})"
+    if "kp_bound" in k.binding:
+        text += ", so that the PID is in effect an integral-derivative controller"
     pm, gm, hf = rows
     if pm and gm and hf and delay:
         text += (
@@ -104,7 +106,7 @@ def _answers(k: PIDSummary, specs: Specs) -> Paragraph:
     return para(
         text + ". The compliance table (",
         Ref("tab-compliance"),
-        ") judges this PID over the box; 4.3 to 4.6 study the lab's PI (its k1 and z).",
+        f") judges this PID {k.judged_on}; 4.3 to 4.6 study the lab's PI (its k1 and z).",
     )
 
 

@@ -68,6 +68,14 @@ def pid_box(inputs: DesignInputs) -> Any:
     return ParameterBox((("k0", (float(k_lo), float(k_hi))), ("a", (float(a_lo), float(a_hi)))))
 
 
+def _judged_on(inputs: DesignInputs) -> str:
+    """Say where :func:`pid_rows` judges the PID: over the box, or on the nominal model."""
+    if pid_box(inputs).names:
+        return "over the box"
+    name = inputs.full.name if inputs.full is not None else "first-order model"
+    return f"on the nominal {name}"
+
+
 def pid_rows(inputs: DesignInputs, controller: Any) -> tuple[tuple[SpecRow, ...], Any]:
     """Return the compliance rows of the PID and its verification.
 
@@ -208,5 +216,6 @@ def pid_summary(inputs: DesignInputs, design: Any, reference_rad_s: float) -> PI
         method_note=note,
         pi_note=design.pi_note,
         status=design.status,
+        judged_on=_judged_on(inputs),
         step=_step(inputs, k, None if pi is None else pi.controller, method, reference_rad_s),
     )

@@ -73,11 +73,13 @@ def test_every_section_is_in_the_pdf_and_the_html(built):
 
 def test_every_figure_is_in_the_pdf_html_and_on_disk(built):
     _, files = built
-    assert set(files.figures) == set(layout.FIGURES)
+    # A PI's report: every figure but the PID's step (tests/reports/test_pid_report.py).
+    drawn = set(layout.FIGURES) - {"pid_step"}
+    assert set(files.figures) == drawn
     figures = json.loads(typst.query(str(files.typst), "figure", root=str(files.folder)))
     labels = {f.get("label") for f in figures}
     page = files.html.read_text()
-    for name in layout.FIGURES:
+    for name in drawn:
         assert f"<fig-{name}>" in labels, name
         assert f'id="fig-{name}"' in page, name
         for ext in ("svg", "png"):

@@ -98,7 +98,13 @@ def test_the_controller_section_shows_the_pid_in_html_and_pdf(pid_report):
                        method=k["method"])  # fmt: skip
     assert_allclose([k["c0"], k["c1"], k["ad"], k["bd"]],
                     [gains.pi.c0, gains.pi.c1, gains.ad, gains.bd], rtol=1e-12)  # fmt: skip
-    assert "pid_step.svg" in {p.name for p in (out / "figures").iterdir()}
+    # Its step figure is numbered in the PDF and in the HTML, and saved.
+    import typst as typst_compiler
+
+    found = typst_compiler.query(str(out / "report.typ"), "figure", root=str(out))
+    assert "<fig-pid_step>" in {f.get("label") for f in json.loads(found)}
+    assert 'id="fig-pid_step"' in (out / "report.html").read_text()
+    assert (out / "figures" / "pid_step.svg").stat().st_size > 1000
 
 
 def test_pi_objective_is_at_most_the_pids_and_the_pi_is_the_reports(pid_report):
