@@ -10,11 +10,6 @@ of ``report.json`` by ``reproduce.sh --check``.
 
 import json
 import math
-import os
-import re
-import shlex
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -24,6 +19,7 @@ from scipy.optimize import brentq
 from motorloop.app.project import load_project
 from motorloop.cli import main
 from motorloop.errors import ProjectError
+from tests.reports.repro_rig import run_reproduce
 
 _MOTOR = """
 [motor]
@@ -161,14 +157,9 @@ def test_every_number_of_the_pid_report_reproduces(pid_report):
     out, report = pid_report
     names = [c["name"] for c in report["appendix"]["commands"]]
     assert {"design_pid", "margins", "margins_sampled", "verify"} <= set(names)
-    env = dict(os.environ, MOTORLOOP=f"{shlex.quote(sys.executable)} -m motorloop")
-    done = subprocess.run(
-        ["sh", str(out / "reproduce.sh"), "--check"],
-        capture_output=True, text=True, env=env, cwd="/", timeout=1800,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stdout + done.stderr
-    found = re.search(r"reproduce check: (\d+) numbers compared, 0 differ", done.stdout)
-    assert found and int(found.group(1)) > 50
-    ran = json.loads((out / "repro" / "design_pid.json").read_text())
+    compared, ran = run_reproduce(out)
+    assert compared > 50
     gains = ("kp", "ki", "kd", "tf")
-    assert_allclose([ran[n] for n in gains], [report["controller"][n] for n in gains], rtol=1e-6)
+    assert_allclose(
+        [ran["design_pid"][n] for n in gains], [report["controller"][n] for n in gains], rtol=1e-6
+    )

@@ -11,7 +11,6 @@ every comparison is at rtol 1e-9.
 
 import json
 import math
-import os
 import re
 import shlex
 import shutil
@@ -34,20 +33,13 @@ from motorloop.reports.reproduce import (
     appendix_commands,
     reproduce_script,
 )
+from tests.reports.repro_rig import run_reproduce
 
 RTOL = 1e-9
 
 
 def _run_script(folder: Path) -> dict[str, dict]:
-    env = dict(os.environ, MOTORLOOP=f"{shlex.quote(sys.executable)} -m motorloop")
-    done = subprocess.run(
-        ["sh", str(folder / "reproduce.sh"), "--check"],
-        capture_output=True, text=True, env=env, cwd="/", timeout=1800,
-    )  # fmt: skip
-    # --check: every number of report.json agrees with the recomputed one.
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert re.search(r"reproduce check: (\d+) numbers compared, 0 differ", done.stdout)
-    return {p.stem: json.loads(p.read_text()) for p in (folder / "repro").glob("*.json")}
+    return run_reproduce(folder)[1]
 
 
 @pytest.fixture(scope="module", params=["demo", "fixture"])
