@@ -64,19 +64,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     deprecated_alias(parser, "--delay", "--dead-time", dest="dead_time", type=DELAY_S.arg())
     sampled = parser.add_argument_group("sampled loop")
-    sampled.add_argument(
-        "--sample-time",
-        type=BOUNDS["sample-time"].arg(),
-        metavar="T",
-        help="sample time in s; with --k0 --a --k1 --z also 1e-8 <= T a, T z <= 10",
-    )
-    sampled.add_argument(
-        "--computation-delay",
-        type=BOUNDS["computation-delay"].arg(),
-        metavar="S",
-        help="controller computation delay in s, any fraction of T (lab loop only; default "
-        f"0); with --dead-time at most {MAX_DELAY_SAMPLES} samples",
-    )
+    for flag, metavar, text in (
+        (
+            "sample-time",
+            "T",
+            "sample time in s; with --k0 --a --k1 --z also 1e-8 <= T a, T z <= 10",
+        ),
+        (
+            "computation-delay",
+            "S",
+            "controller computation delay in s, any fraction of T (lab loop only; default "
+            f"0); with --dead-time at most {MAX_DELAY_SAMPLES} samples",
+        ),
+    ):
+        sampled.add_argument(f"--{flag}", type=BOUNDS[flag].arg(), metavar=metavar, help=text)
     sampled.add_argument("--discretisation", **{**discretisation_choice(), "default": None})
     measured = parser.add_argument_group("measured frequency response")
     measured.add_argument("--frd", nargs="+", metavar="FILE", help="plant points: table or logs")
@@ -116,7 +117,7 @@ def check_flags(args: argparse.Namespace) -> None:
 
     refuse_without(args, "--sample-time", SAMPLED_FLAGS, what="the sampled loop")
     refuse_without(args, "--frd", MEASURED_FLAGS, what="measured points")
-    from motorloop.flags import PID_FLAGS, controller_flags_given
+    from motorloop.flags import PID_FLAGS
 
     from .loop_files import wants_loop_files
 
@@ -126,17 +127,11 @@ def check_flags(args: argparse.Namespace) -> None:
             f"{pid[0]}: the PID's margins are the continuous loop's (--k0 --a --kp --ki ...) "
             "or the files' (--model --design); drop --frd/--sample-time"
         )
-    if wants_loop_files(args):
-        numbers = ("num", "den", "k0", "a")
-        given = [f"--{n.replace('_', '-')}" for n in numbers if getattr(args, n) is not None]
-        given += controller_flags_given(args)
-        if given:
-            raise ParameterError(f"--model/--design give the whole loop: drop {', '.join(given)}")
-        if args.frd is not None:
-            raise ParameterError(
-                "--frd is the measured plant, --model the modelled one: give --frd with "
-                "--k1 --z (the design's controller), or drop --frd"
-            )
+    if wants_loop_files(args) and args.frd is not None:
+        raise ParameterError(
+            "--frd is the measured plant, --model the modelled one: give --frd with "
+            "--k1 --z (the design's controller), or drop --frd"
+        )
 
 
 def loop_from_args(args: argparse.Namespace) -> RationalLoop:
@@ -151,7 +146,7 @@ def loop_from_args(args: argparse.Namespace) -> RationalLoop:
     if wants_loop_files(args):
         from .loop_engine import rational_loop
 
-        loop, _ = loop_from_files(args.model, args.design)
+        loop, _ = loop_from_files(args)
         return rational_loop(loop, extra_delay_s=args.dead_time)
 
     from motorloop.flags import controller_flags_given, controller_from_flags
