@@ -8,7 +8,7 @@ import numpy as np
 
 from motorloop.errors import ReportError
 
-__all__ = ["array", "arrays"]
+__all__ = ["array", "arrays", "numbers", "one_of"]
 
 
 def array(owner: str, name: str, value: Any, *, allow_nonfinite: bool = False) -> np.ndarray:
@@ -32,3 +32,24 @@ def arrays(obj: Any, names: tuple[str, ...], *, same_length: bool = True) -> Non
     if same_length and len(lengths) > 1:
         sizes = ", ".join(f"{n}={len(getattr(obj, n))}" for n in names)
         raise ReportError(f"{owner}: arrays must have the same length; got {sizes}")
+
+
+def numbers(obj: Any, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = ()) -> None:
+    """Set the named fields of frozen ``obj`` to floats, raising unless finite and > 0 (>= 0)."""
+    import math
+
+    owner = type(obj).__name__
+    for names, bound, ok in ((positive, "> 0", float.__gt__), (nonnegative, ">= 0", float.__ge__)):
+        for name in names:
+            value = float(getattr(obj, name))
+            if not (math.isfinite(value) and ok(value, 0.0)):
+                raise ReportError(f"{owner}.{name} must be finite and {bound}; got {value!r}")
+            object.__setattr__(obj, name, value)
+
+
+def one_of(obj: Any, name: str, allowed: tuple[str, ...]) -> None:
+    """Raise ReportError unless the field ``name`` of ``obj`` is one of ``allowed``."""
+    value = getattr(obj, name)
+    if value not in allowed:
+        choices = " or ".join(repr(a) for a in allowed)
+        raise ReportError(f"{type(obj).__name__}.{name} must be {choices}; got {value!r}")

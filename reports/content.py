@@ -17,8 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from motorloop.controller import PIController
 from motorloop.errors import ReportError
+from motorloop.forwarded import Forwarded
 from motorloop.reports._checks import arrays as _arrays
+from motorloop.reports._checks import numbers as _numbers
+from motorloop.reports._checks import one_of as _one_of
 from motorloop.reports.content_pid import PIDSummary
 from motorloop.reports.content_time import (
     ClosedLoopRun,
@@ -114,11 +118,7 @@ class Table1Row:
     """Unit of the output amplitude (the gain in dB is of output/input in these units)."""
 
     def __post_init__(self) -> None:
-        for name in ("frequency_hz", "input_amplitude_v", "output_amplitude"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0):
-                raise ReportError(f"Table1Row.{name} must be finite and > 0; got {value!r}")
-            object.__setattr__(self, name, value)
+        _numbers(self, positive=("frequency_hz", "input_amplitude_v", "output_amplitude"))
 
     @property
     def gain_db(self) -> float:
@@ -342,25 +342,16 @@ class ControllerSummary:
     """Discretisation: ``"tustin"`` or ``"backward_euler"``."""
 
     def __post_init__(self) -> None:
-        for name in ("k1", "z", "sample_period_s"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0):
-                raise ReportError(f"ControllerSummary.{name} must be > 0; got {value!r}")
-        if self.method not in ("tustin", "backward_euler"):
-            raise ReportError(
-                f"ControllerSummary.method must be 'tustin' or 'backward_euler'; "
-                f"got {self.method!r}"
-            )
+        _numbers(self, positive=("k1", "z", "sample_period_s"))
+        _one_of(self, "method", ("tustin", "backward_euler"))
 
     @property
-    def kp(self) -> float:
-        """Proportional gain k1/z in V s/rad."""
-        return self.k1 / self.z
+    def pi(self) -> PIController:
+        """The controller these gains are: the one home of kp = k1/z and ki = k1."""
+        return PIController(self.k1, self.z)
 
-    @property
-    def ki(self) -> float:
-        """Integral gain k1 in V/rad."""
-        return self.k1
+    kp = Forwarded[float]("pi", "Proportional gain k1/z in V s/rad.")
+    ki = Forwarded[float]("pi", "Integral gain k1 in V/rad.")
 
     @property
     def difference_gains(self) -> tuple[float, float]:
@@ -368,10 +359,10 @@ class ControllerSummary:
 
         Tustin maps ki/s to ki T/2 (z+1)/(z-1); backward Euler to ki T z/(z-1).
         """
-        t = self.sample_period_s
-        if self.method == "tustin":
-            return self.kp + self.ki * t / 2.0, -self.kp + self.ki * t / 2.0
-        return self.kp + self.ki * t, -self.kp
+        from motorloop.discrete_pi import integrator_weights
+
+        c0, c1 = integrator_weights(self.ki, self.sample_period_s, self.method)
+        return self.kp + c0, -self.kp + c1
 
 
 @dataclass(frozen=True, slots=True)

@@ -18,6 +18,8 @@ import numpy as np
 
 from motorloop.errors import ReportError
 from motorloop.reports._checks import arrays as _arrays
+from motorloop.reports._checks import numbers as _numbers
+from motorloop.reports._checks import one_of as _one_of
 
 __all__ = ["ComparisonRow", "PIDStep", "PIDSummary"]
 
@@ -128,18 +130,8 @@ class PIDSummary:
     """The sampled loop's step, PID and PI."""
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "sample_period_s"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value > 0):
-                raise ReportError(f"PIDSummary.{name} must be > 0; got {value!r}")
-        for name in ("kd", "tf"):
-            value = float(getattr(self, name))
-            if not (math.isfinite(value) and value >= 0):
-                raise ReportError(f"PIDSummary.{name} must be >= 0; got {value!r}")
-        if self.method not in ("tustin", "backward_euler"):
-            raise ReportError(
-                f"PIDSummary.method must be 'tustin' or 'backward_euler'; got {self.method!r}"
-            )
+        _numbers(self, positive=("kp", "ki", "sample_period_s"), nonnegative=("kd", "tf"))
+        _one_of(self, "method", ("tustin", "backward_euler"))
 
     def row(self, key: str) -> ComparisonRow | None:
         """Return the comparison row named ``key``, or None."""

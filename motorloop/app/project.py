@@ -12,10 +12,11 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from motorloop.app.project_data import DataFile, column_selector, read_data_file, unit_name
 from motorloop.errors import MotorloopError, ProjectError
@@ -29,6 +30,7 @@ __all__ = ["CONTROLLER_KINDS", "Experiments", "Project", "load_project", "templa
 _TOP = {"project", "report", "plant", "motor", "data", "specs", "experiments", "design"}
 #: The controller kinds ``[design] controller`` may ask for.
 CONTROLLER_KINDS = ("pi", "pid")
+_T = TypeVar("_T")
 _URL = re.compile(r"^[a-z][a-z0-9+.-]*://\S*$")
 
 
@@ -203,6 +205,18 @@ def _channel(reader: _Reader, name: str) -> tuple[str | None, str | None, float 
     return selector, unit, counts
 
 
+def _rad_s_per_unit(table: _Reader) -> float:
+    """Return the rad/s of one of a frequency table's ``unit``, which is mandatory."""
+    unit = table.table.get("unit")
+    if unit not in UNITS["frequency"]:
+        raise table.error(
+            "unit",
+            f"= {unit!r} is missing or unknown",
+            "the frequency unit is mandatory: use Hz or rad/s",
+        )
+    return UNITS["frequency"][str(unit)]
+
+
 def _data_file(reader: _Reader, base: Path, *, sine: bool) -> DataFile:
     allowed = {"file", "time", "input", "output"} | ({"frequency"} if sine else set())
     reader.only(allowed)
@@ -211,14 +225,7 @@ def _data_file(reader: _Reader, base: Path, *, sine: bool) -> DataFile:
     if sine:
         freq = reader.need("frequency")
         freq.only({"value", "unit"})
-        unit = freq.table.get("unit")
-        if unit not in UNITS["frequency"]:
-            raise freq.error(
-                "unit",
-                f"= {unit!r} is missing or unknown",
-                "the frequency unit is mandatory: use Hz or rad/s",
-            )
-        frequency = freq.number("value", 1.0, positive=True) * UNITS["frequency"][str(unit)]
+        frequency = freq.number("value", 1.0, positive=True) * _rad_s_per_unit(freq)
     (t, t_unit, _), (u, u_unit, _), (y, y_unit, cpr) = (
         _channel(reader, name) for name in ("time", "input", "output")
     )
@@ -246,26 +253,25 @@ def _data(root: _Reader, base: Path) -> tuple[DataFile | None, tuple[DataFile, .
     return step, tuple(_data_file(r, base, sine=True) for r in readers)
 
 
-def _motor(root: _Reader) -> MotorParameters | None:
-    motor = root.sub("motor")
-    if motor is None:
+def _record(root: _Reader, name: str, keys: set[str], build: Callable[..., _T]) -> _T | None:
+    """Return ``build(**[name])``, its keys checked, or None when the table is absent."""
+    table = root.sub(name)
+    if table is None:
         return None
-    motor.only(set(MotorParameters.SYMBOLS))
+    table.only(keys)
     try:
-        return MotorParameters.from_symbols(**motor.table)
+        return build(**table.table)
     except MotorloopError as err:
-        raise ProjectError(f"{root.path}: [motor] {err}; fix the value there") from err
+        raise ProjectError(f"{root.path}: [{name}] {err}; fix the value there") from err
+
+
+def _motor(root: _Reader) -> MotorParameters | None:
+    return _record(root, "motor", set(MotorParameters.SYMBOLS), MotorParameters.from_symbols)
 
 
 def _specs(root: _Reader) -> Specs:
-    specs = root.sub("specs")
-    if specs is None:
-        return Specs()
-    specs.only({f.name for f in fields(Specs)})
-    try:
-        return Specs(**specs.table)
-    except MotorloopError as err:
-        raise ProjectError(f"{root.path}: [specs] {err}; fix the value there") from err
+    specs = _record(root, "specs", {f.name for f in fields(Specs)}, Specs)
+    return Specs() if specs is None else specs
 
 
 def _experiments(root: _Reader) -> Experiments:
@@ -289,14 +295,8 @@ def _experiments(root: _Reader) -> Experiments:
     table = exp.sub("sine_frequencies")
     if table is not None:
         table.only({"values", "unit"})
-        unit = table.table.get("unit")
-        if unit not in UNITS["frequency"]:
-            raise table.error(
-                "unit",
-                f"= {unit!r} is missing or unknown",
-                "the frequency unit is mandatory: use Hz or rad/s",
-            )
-        freqs = tuple(f * UNITS["frequency"][str(unit)] for f in table.numbers("values", ()))
+        scale = _rad_s_per_unit(table)
+        freqs = tuple(f * scale for f in table.numbers("values", ()))
     return Experiments(
         step_v=exp.number("step_v", d.step_v, positive=True),
         sine_amplitude_v=exp.number("sine_amplitude_v", d.sine_amplitude_v, positive=True),
