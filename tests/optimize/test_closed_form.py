@@ -1,6 +1,8 @@
 """The certified closed form of the max-k1 design against the NLP, and its fallbacks."""
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,17 +13,15 @@ from numpy.testing import assert_allclose
 from motorloop.model import FirstOrderPlant
 from motorloop.optimize.batch import design_many
 from motorloop.optimize.certificate import certify
-from motorloop.optimize.closed_form import (
-    CLOSED_FORM,
-    NLP,
-    _params,
-    closed_form_optimum,
-    covered,
-)
+from motorloop.optimize.closed_form import _params, closed_form_optimum, covered
+from motorloop.optimize.closed_form_one import CLOSED_FORM, NLP
 from motorloop.optimize.design import design_pi, encode_design
 from motorloop.optimize.solve import solve
 from motorloop.optimize.warmstart import closed_form_start, grid_starts, ranked_starts
 from motorloop.specs import Specs
+
+sys.path.insert(0, str(Path(__file__).parent))
+from design_strategies import plants, spec_sets  # noqa: E402
 
 
 def _nlp(enc):
@@ -34,21 +34,7 @@ def _closed(enc):
     return closed_form_optimum(enc.p[:, None], enc.lbx[1:])
 
 
-specs_st = st.builds(
-    Specs,
-    pm_deg=st.floats(30.0, 88.0),
-    hf_gain_db=st.floats(-25.0, 10.0),
-    hf_factor=st.floats(3.0, 30.0),
-    delay_s=st.floats(0.0, 0.05),
-    gm_db=st.floats(3.0, 30.0),
-    semantics=st.sampled_from(["lab", "robust"]),
-)
-plant_st = st.builds(
-    FirstOrderPlant,
-    k0=st.floats(0.1, 100.0),
-    a=st.floats(0.5, 200.0),
-    delay_s=st.one_of(st.just(0.0), st.floats(0.0, 0.01)),
-)
+specs_st, plant_st = spec_sets(), plants()
 
 
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -180,17 +166,17 @@ def test_a_closed_form_row_whose_figures_fail_is_an_error_not_a_design(monkeypat
 def test_one_design_whose_closed_form_is_not_the_optimum_goes_to_the_nlp(monkeypatch):
     # The one-design path certifies in Python floats: a point off the optimum fails its
     # KKT check and design_pi answers with the NLP, the same design.
-    from motorloop.optimize import closed_form
+    from motorloop.optimize import closed_form_one
 
     plant = FirstOrderPlant(18.5, 40.0)
     good = design_pi(plant)
-    real = closed_form._best_one
+    real = closed_form_one.best_one
 
     def off(lo, mid, hi, q):
         x, log_kappa, log_zeta = real(lo, mid, hi, q)
         return x, log_kappa - 1e-3, log_zeta
 
-    monkeypatch.setattr(closed_form, "_best_one", off)
+    monkeypatch.setattr(closed_form_one, "best_one", off)
     d = design_pi(plant)
     assert good.method == CLOSED_FORM and d.method == NLP
     assert_allclose([d.k1, d.z], [good.k1, good.z], rtol=1e-8)
@@ -211,3 +197,15 @@ def test_a_closed_form_design_whose_figures_miss_a_spec_goes_to_the_nlp(monkeypa
     monkeypatch.setattr(design, "violated", once)
     d = design_pi(FirstOrderPlant(2.5, 5.0))
     assert d.method == NLP and len(calls) >= 2
+
+
+def test_a_solve_that_stops_with_a_multiplier_on_a_slack_spec_is_no_optimum():
+    # Hypothesis found it: SQP from the ranked start stopped "Solve_Succeeded" with z at
+    # its bound and PM 116.7 deg (slack, yet its multiplier -5.6), below the optimum where
+    # PM binds at 83 x 1.28125 = 106.3 deg. KKT complementarity now refuses that point.
+    plant, specs = FirstOrderPlant(1.0, 1.0), Specs(pm_deg=83.0, hf_gain_db=0.0, hf_factor=3.0)
+    enc = encode_design([plant], specs, "ki", safety=0.28125, z_min_rad_s=0.375)
+    sol, cf = solve(enc, ranked_starts(enc)), _closed(enc)
+    assert sol is not None and cf.certified[0]
+    assert_allclose([sol.log_k1, sol.log_z], [cf.log_kappa[0], cf.log_zeta[0]], atol=1e-9)
+    assert sol.binding(enc)[0] == ("pm",)
