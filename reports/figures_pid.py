@@ -28,9 +28,12 @@ def pid_step_figure(step: PIDStep) -> Figure:
             ax_u.plot(t, step.pi_u_v, label="$u$, PI optimum", **style.SIMULATED)
         traces = (step.pid_y_rad_s, step.pid_u_v, step.pi_y_rad_s, step.pi_u_v)
         end = style.transient_end_s(t, *traces)
+        from matplotlib.ticker import MaxNLocator
+
         for ax in (ax_y, ax_u):
             ax.set_xlim(float(t[0]), end)
             ax.set_xlabel("time t (s)")
+            ax.xaxis.set_major_locator(MaxNLocator(5))  # half-width panels: labels apart
         ax_y.set_ylabel("speed (rad/s)")
         ax_u.set_ylabel("actuation (V)")
         ax_y.set_title("speed, r → y")
