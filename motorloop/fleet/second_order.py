@@ -71,26 +71,27 @@ class SecondOrderColumns:
         return h.hexdigest()
 
     @classmethod
-    def from_values(
+    def from_table(
         cls,
         ids: tuple[str, ...],
         values: Mapping[str, np.ndarray],
         errors: list[str | None],
         *,
-        absent: Mapping[str, np.ndarray] | None = None,
+        absent: Mapping[str, np.ndarray],
     ) -> SecondOrderColumns:
-        """Build from the table's columns; each row is checked as a ``SecondOrderPlant``.
+        """Build from a table's columns and their empty cells; each row is checked.
 
-        A cell not given takes its default (no dead time; an interval end at the value);
-        a row whose plant is not valid (p2 < p1, a value out of range) or whose interval
-        does not hold its value gets the reason as its error and nan values.
+        A cell not given (its column missing, or empty) takes its default: no dead time,
+        an interval end at the value. A row whose values leave the model's ranges, whose
+        plant is not valid (p2 < p1) or whose box does not hold it gets the reason as its
+        error and nan values.
         """
         n = len(ids)
         col = {k: np.asarray(values.get(k, np.full(n, np.nan)), dtype=float).copy()
                for k in SECOND_ORDER_COLUMNS}  # fmt: skip
         for k in SECOND_ORDER_COLUMNS:
             missing = np.zeros(n, dtype=bool) if k in values else np.ones(n, dtype=bool)
-            if absent is not None and k in absent:
+            if k in absent:
                 missing |= np.asarray(absent[k], dtype=bool)
             default = 0.0 if k == "delay_s" else col[k.rpartition("_")[0]] if "_" in k else None
             if default is not None:

@@ -269,8 +269,9 @@ def _table_columns(
         ids = tuple("" if x is None else str(x) for x in table.column("id").to_pylist())
     else:
         ids = tuple(f"row-{i}" for i in range(part.start + 1, part.stop + 1))
-    kind = SecondOrderColumns if second else PlantColumns
-    return kind.from_values(ids, values, errors, absent=absent)
+    if second:
+        return SecondOrderColumns.from_table(ids, values, errors, absent=absent)
+    return PlantColumns.from_values(ids, values, errors, absent=absent)
 
 
 def _floats(column, name: str, errors: list[str | None]) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
