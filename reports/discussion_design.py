@@ -390,7 +390,7 @@ def lab_sequence(q: LabSequenceFacts) -> tuple[Paragraph, ...]:
             f"instability past {_ms(n.delay_margin_s)} ms; " + _observed(q) + ".",
         ),
         prose(
-            f"Retuned, this report's design ($k1$ = {fmt(r.k1)} V/rad, $z$ = {fmt(r.z)} rad/s) "
+            f"Retuned, {_retuned_name(q)} ($k1$ = {fmt(r.k1)} V/rad, $z$ = {fmt(r.z)} rad/s) "
             f"lowers $wc$ to {fmt(r.crossover_rad_s)} rad/s and tolerates "
             f"{fmt(1e3 * r.delay_margin_s)} ms; {_check(r, t)}"
             + (
@@ -407,6 +407,13 @@ def lab_sequence(q: LabSequenceFacts) -> tuple[Paragraph, ...]:
         _robust(q, t),
         *_damped(q, t),
     )
+
+
+def _retuned_name(q: LabSequenceFacts) -> str:
+    """Name the delay-aware PI: the report's design, or the PI a PID report started from."""
+    if q.pid_report:
+        return "the PI optimum this report's PID started from"
+    return "this report's design"
 
 
 def _damped(q: LabSequenceFacts, t: str) -> tuple[Paragraph, ...]:

@@ -152,6 +152,8 @@ class LabSequenceFacts:
     """The fastest design meeting the lab specs and that requirement, or None."""
     damped_span: tuple[float, float, float, float] = (math.nan,) * 4
     """That design's crossover curve: (first delay s, its wc rad/s, last delay s, its wc)."""
+    pid_report: bool = False
+    """Whether the report's design is a PID (``retuned`` is then the PI it started from)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -334,6 +334,7 @@ def lab_sequence(
         damping_pm_deg=DAMPING_PM_DEG,
         damped=damped,
         damped_span=_span(delay),
+        pid_report=project.controller == "pid",
     )
 
 

@@ -163,3 +163,14 @@ def test_every_number_of_the_pid_report_reproduces(pid_report):
     assert_allclose(
         [ran["design_pid"][n] for n in gains], [report["controller"][n] for n in gains], rtol=1e-6
     )
+
+
+def test_the_delay_study_names_the_pi_it_retunes_not_the_reports_pid(pid_report):
+    # 4.6 retunes the lab's PI; in a PID report "this report's design" is the PID, which
+    # that sentence's k1 and z are not.
+    out, _ = pid_report
+    for name in ("report.html", "report.typ"):
+        text = (out / name).read_text()
+        text = text.replace("&#x27;", "'").replace("&#39;", "'").replace("\\'", "'")
+        assert "Retuned, the PI optimum this report's PID started from" in text, name
+        assert "Retuned, this report's design" not in text, name
