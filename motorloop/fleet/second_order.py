@@ -26,7 +26,7 @@ import hashlib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,7 +34,11 @@ from motorloop.errors import MotorloopError
 from motorloop.fleet.check import SPEC_NAMES
 from motorloop.fleet.config import FleetConfig
 from motorloop.fleet.robust import DESIGN_FIELDS, tightened_specs
+from motorloop.model import SecondOrderPlant
 from motorloop.specs import Specs
+
+if TYPE_CHECKING:
+    from motorloop.verify.loop_box import ParameterBox
 
 __all__ = ["SECOND_ORDER_COLUMNS", "SecondOrderColumns", "design_second_order_rows"]
 
@@ -103,14 +107,12 @@ class SecondOrderColumns:
         bad = np.array([e is not None for e in out], dtype=bool)
         return cls(ids, {k: np.where(bad, np.nan, v) for k, v in col.items()}, tuple(out))
 
-    def plant(self, i: int) -> Any:
+    def plant(self, i: int) -> SecondOrderPlant:
         """Return row ``i``'s :class:`~motorloop.model.SecondOrderPlant`."""
-        from motorloop.model import SecondOrderPlant
-
         v = self.values
         return SecondOrderPlant(v["k0"][i], v["p1"][i], v["p2"][i], v["delay_s"][i])
 
-    def box(self, i: int) -> Any:
+    def box(self, i: int) -> ParameterBox:
         """Return row ``i``'s :class:`~motorloop.verify.loop_box.ParameterBox` (given intervals)."""
         from motorloop.verify.loop_box import ParameterBox
 
@@ -120,8 +122,6 @@ class SecondOrderColumns:
 
 
 def _row_problem(col: dict[str, np.ndarray], i: int) -> str | None:
-    from motorloop.model import SecondOrderPlant
-
     bounds = SecondOrderPlant.BOUNDS  # a table's values are a user's: the model's ranges
     for key in SECOND_ORDER_COLUMNS:
         bound = bounds[key.partition("_")[0] if key != "delay_s" else key]
@@ -159,6 +159,13 @@ class _Row:
     passed: dict[str, bool | None]
     rounds: int
 
+    @classmethod
+    def undesigned(cls, status: str, error: str | None, solver: str = "") -> _Row:
+        """Return a row with no design: nan figures, no pass flags."""
+        nan = dict.fromkeys(SPEC_NAMES, np.nan)
+        empty = dict.fromkeys(DESIGN_FIELDS, np.nan)
+        return cls(status, error, empty, "", solver, nan, nan, dict.fromkeys(SPEC_NAMES), 0)
+
 
 def design_second_order_rows(plants: SecondOrderColumns, config: FleetConfig) -> Any:
     """Return the result rows (a ``pyarrow.Table``) of designing and checking ``plants``."""
@@ -175,17 +182,14 @@ def _design_row(plants: SecondOrderColumns, i: int, config: FleetConfig) -> _Row
     """
     from motorloop.errors import InfeasibleSpecsError
 
-    nan = dict.fromkeys(SPEC_NAMES, np.nan)
-    none: dict[str, bool | None] = dict.fromkeys(SPEC_NAMES, None)
-    empty = dict.fromkeys(DESIGN_FIELDS, np.nan)
     if plants.errors[i] is not None:
-        return _Row("error", plants.errors[i], empty, "", "", nan, nan, none, 0)
+        return _Row.undesigned("error", plants.errors[i])
     try:
         found = _designed(plants, i, config, config.specs)
     except InfeasibleSpecsError as err:
-        return _Row("infeasible", None, empty, "", f"infeasible: {err}", nan, nan, none, 0)
+        return _Row.undesigned("infeasible", None, f"infeasible: {err}")
     except (MotorloopError, RuntimeError, ArithmeticError) as err:
-        return _Row("error", f"design: {err}", empty, "", "", nan, nan, none, 0)
+        return _Row.undesigned("error", f"design: {err}")
     specs = config.specs
     for round_ in range(1, config.box_rounds + 1):
         if found.status == "pass":
