@@ -432,6 +432,8 @@ def _with_pid(
     from motorloop.reports.layout import spec_verdict
 
     done, verified = result.need_design("run"), result.verification
+    if done.pid is None:  # a PI report: chapter 4 as it is
+        return chapter
     summary = pid_summary(done.inputs, done.pid, project.experiments.reference_rad_s)
     rows = () if verified is None else verified.rows
     return pid_chapter(chapter, summary, spec_verdict(rows))

@@ -14,7 +14,7 @@ controller section (:func:`pid_summary`).
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,10 +23,13 @@ from motorloop.app.results import DesignInputs
 from motorloop.reports.content import SpecRow
 from motorloop.reports.content_pid import ComparisonRow, PIDStep, PIDSummary
 
+if TYPE_CHECKING:
+    from motorloop.optimize.pid_result import PIDDesign
+
 __all__ = ["design_pid_for", "pid_box", "pid_rows", "pid_summary", "step_duration_s"]
 
 
-def design_pid_for(inputs: DesignInputs) -> Any:
+def design_pid_for(inputs: DesignInputs) -> PIDDesign:
     """Return the :class:`~motorloop.optimize.pid_result.PIDDesign` on ``inputs``.
 
     As ``design --model FILE --controller pid``: the loop's plant (the implementation
@@ -184,7 +187,7 @@ def _comparison(design: Any) -> tuple[ComparisonRow, ...]:
     return tuple(rows)
 
 
-def pid_summary(inputs: DesignInputs, design: Any, reference_rad_s: float) -> PIDSummary:
+def pid_summary(inputs: DesignInputs, design: PIDDesign, reference_rad_s: float) -> PIDSummary:
     """Return the controller section's record of the PID ``design`` on ``inputs``."""
     from motorloop.discrete_pi import DiscretePIDGains, discretise
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motorloop.app import compliance, identification, studies, uncertainty
 from motorloop.app.datachecks import data_warnings, operating_point, range_warning
@@ -36,6 +36,9 @@ from motorloop.app.stages import Stage, derive_stage
 from motorloop.defaults import DEFAULT_QUESTION, design_question
 from motorloop.loopdelay import ImplementationDelay
 from motorloop.reports.content import ControllerSummary
+
+if TYPE_CHECKING:
+    from motorloop.optimize.pid_result import PIDDesign
 
 __all__ = [
     "DESIGN_SAFETY",
@@ -204,8 +207,9 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
     if inputs.full is None and pid is None:
         # The plots carry the independent verifier's margins, not the optimiser's own: of
         # the loop with its implementation delay, and of K G without it, both reproducible.
-        checked: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.loop_plant))
-        free: HeadlineMargins = margins(RationalLoop.from_pi(controller, inputs.nominal))
+        pi = design.controller
+        checked: HeadlineMargins = margins(RationalLoop.from_pi(pi, inputs.loop_plant))
+        free: HeadlineMargins = margins(RationalLoop.from_pi(pi, inputs.nominal))
     else:
         from motorloop.verify.loop_engine import loop_margins
 
@@ -258,7 +262,7 @@ def _design(project: Project, result: PipelineResult) -> StageOutput:
     return StageOutput(out, replace(result, design=DesignOutcome(inputs, design, pid)))
 
 
-def _pid_for(project: Project, inputs: DesignInputs) -> Any:
+def _pid_for(project: Project, inputs: DesignInputs) -> PIDDesign | None:
     """Return the PID design when the project asks for one (``[design] controller``), else None."""
     if project.controller != "pid":
         return None

@@ -12,12 +12,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from motorloop.controller import PIController
 from motorloop.loopdelay import ImplementationDelay
 from motorloop.model import FirstOrderPlant, MotorParameters, SecondOrderPlant
 from motorloop.specs import Specs
+
+if TYPE_CHECKING:
+    from motorloop.optimize.pid_result import PIDDesign
 
 __all__ = [
     "DesignInputs",
@@ -253,7 +256,7 @@ class DesignOutcome:
     """The design inputs."""
     design: Any
     """The :class:`~motorloop.optimize.PIDesign` (or a frequency-grid design)."""
-    pid: Any = None
+    pid: PIDDesign | None = None
     """The :class:`~motorloop.optimize.pid_result.PIDDesign` a project asking for a PID
     gets on the same inputs, the design the report recommends; None for the lab's PI."""
 
